@@ -1,0 +1,39 @@
+# One-command entry points for a fresh machine (see README.md).
+#   make demo   - create .venv, install hrnav with its extras, run the main job
+#   make test   - create .venv, install hrnav with its extras, run ruff and the test suite
+#   make bench  - run the speed benchmarks
+# The CPU build of torch is installed before anything else so that the `train`
+# extra never resolves a multi-GB CUDA wheel. Override TORCH_SPEC / PIP_TORCH_ARGS
+# on machines where another CPU wheel (or a CPU package index) is wanted.
+PYTHON      ?= python3
+VENV        ?= .venv
+TORCH_SPEC  ?= torch==2.13.0
+PIP_TORCH_ARGS ?=
+BIN         := $(VENV)/bin
+STAMP       := $(VENV)/.hrnav-installed
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet $(PIP_TORCH_ARGS) "$(TORCH_SPEC)"
+	$(BIN)/python -m pip install --quiet -e ".[train,render,dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python -m hrnav_env.demo
+
+test: $(STAMP)
+	$(BIN)/ruff check .
+	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy $(BIN)/python -m pytest -q; \
+	rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_core.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
