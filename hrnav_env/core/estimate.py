@@ -1,0 +1,230 @@
+"""One entry point for the crossing-point estimate: :func:`estimate_crossing`.
+
+Everything else in the project (environment, risk, agents) asks this function for the
+mean and covariance of the crossing point, choosing the method by name:
+
+==========================  ===========================================================
+``"linearization"``         statistical linearization, ``P = J S J^T`` (Section 4,
+                            eq 13-24 and 29-33)
+``"sigma_point"``           sigma-point (unscented) transformation (Section 5, eq 37-42)
+``"fuzzy_linearization"``   Takagi-Sugeno blend of the linearization parameters (eq 25-26)
+``"fuzzy_sigma_point"``     sigma points through the TS crossing model (eq 54-57)
+``"monte_carlo"``           sampled reference, the paper's "measured" values (Section 6)
+==========================  ===========================================================
+
+A single problem (``mean`` of shape (6,)) with the linearization or sigma-point method
+takes a pure-Python fast path (:mod:`hrnav_env.core.fastpath`); batches are vectorised.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import fastpath
+from ._checks import as_covariance, as_vector, check_choice
+from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
+from .linearization import propagate, std_and_rho
+from .sigma_points import (
+    DEFAULT_ALPHA,
+    DEFAULT_BETA,
+    DEFAULT_KAPPA,
+    sigma_weights,
+    unscented_transform,
+)
+
+METHODS = (
+    "linearization",
+    "sigma_point",
+    "fuzzy_linearization",
+    "fuzzy_sigma_point",
+    "monte_carlo",
+)
+
+_SIGMA = {"kind", "alpha", "beta", "kappa"}
+_FUZZY = {"sector_deg", "membership"}
+METHOD_PARAMS = {
+    "linearization": {"parallel_tol"},
+    "sigma_point": {"parallel_tol"} | _SIGMA,
+    "fuzzy_linearization": {"parallel_tol"} | _FUZZY,
+    "fuzzy_sigma_point": {"parallel_tol"} | _FUZZY | _SIGMA,
+    "monte_carlo": {"parallel_tol", "n_samples", "seed", "robust"},
+}
+
+
+@dataclass(slots=True)
+class CrossingEstimate:
+    """Mean and covariance of the crossing point, with where it lies on both paths.
+
+    Attributes
+    ----------
+    mean : ndarray (..., 2)
+        Crossing point estimate ``(x_c, y_c)``.
+    cov : ndarray (..., 2, 2)
+        Its covariance (symmetric PSD).
+    std : ndarray (..., 2)
+        ``(sigma_xc, sigma_yc)``.
+    rho : ndarray (...)
+        Correlation coefficient of ``x_c`` and ``y_c`` (0 where a std is 0).
+    valid : ndarray of bool (...)
+        The mean paths cross ahead of both agents (not parallel, not behind).
+    s_robot, s_human : ndarray (...)
+        Signed distances (m) from each agent to the crossing of the mean paths; divide by
+        the agent's speed for the time to the crossing.
+    sin_angle : ndarray (...)
+        ``sin(phi_H - phi_R)`` of the mean headings.
+    method : str
+        The method that produced the estimate.
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+    std: np.ndarray
+    rho: np.ndarray
+    valid: np.ndarray
+    s_robot: np.ndarray
+    s_human: np.ndarray
+    sin_angle: np.ndarray
+    method: str
+
+    def times(self, v_robot, v_human):
+        """Times (s) for each agent to reach the crossing at the given speeds (m/s)."""
+        return self.s_robot / np.asarray(v_robot), self.s_human / np.asarray(v_human)
+
+
+def _check_params(method: str, params: dict) -> None:
+    unknown = set(params) - METHOD_PARAMS[method]
+    if unknown:
+        raise ValueError(
+            f"unknown parameter(s) {sorted(unknown)} for method {method!r}; "
+            f"allowed: {sorted(METHOD_PARAMS[method])}"
+        )
+
+
+def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> CrossingEstimate:
+    """Mean and covariance of the crossing point for noisy headings and positions.
+
+    Parameters
+    ----------
+    mean : array_like (..., 6)
+        Input means in the paper's order ``(phi_R, phi_H, x_R, y_R, x_H, y_H)``
+        (rad, rad, m, m, m, m); leading axes are a batch.
+    cov : array_like (..., 6, 6)
+        Input covariance, symmetric PSD. Zero rows mean "known exactly": the paper's
+        2-input case is ``diag(s_R^2, s_H^2, 0, 0, 0, 0)``.
+    method : str
+        One of :data:`METHODS`.
+    **params
+        Method parameters: ``parallel_tol`` (all); ``kind`` (``"merwe"``/``"julier"``),
+        ``alpha`` (default 1e-3), ``beta`` (2), ``kappa`` (0) for the sigma-point methods;
+        ``sector_deg`` (7.5) and ``membership`` (``"gaussian"``, ``"bell"``,
+        ``"triangular"``) for the fuzzy methods; ``n_samples``, ``seed``, ``robust`` for
+        Monte Carlo. Unknown names raise ``ValueError``.
+
+    Returns
+    -------
+    CrossingEstimate
+    """
+    if method not in METHOD_PARAMS:
+        check_choice(method, "method", METHODS)
+    if params:
+        _check_params(method, params)
+        tol = _check_tol(params.get("parallel_tol", PARALLEL_TOL))
+    else:
+        tol = PARALLEL_TOL
+    if method in ("linearization", "sigma_point"):
+        m_arr = np.asarray(mean, dtype=np.float64)
+        c_arr = np.asarray(cov, dtype=np.float64)
+        if m_arr.shape == (6,) and c_arr.shape == (6, 6):
+            return _estimate_scalar(m_arr, c_arr, method, params, tol)
+    mean = as_vector(mean, "mean", 6)
+    cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
+    shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
+    mean = np.broadcast_to(mean, (*shape, 6))
+    cov = np.broadcast_to(cov, (*shape, 6, 6))
+    crossing = _crossing_unchecked(mean, tol)
+
+    if method == "linearization":
+        from .geometry import _jacobian_unchecked
+
+        out_mean, out_cov = crossing.point, propagate(_jacobian_unchecked(mean, tol), cov)
+    elif method == "sigma_point":
+        out_mean, out_cov = unscented_transform(
+            lambda x: _crossing_unchecked(x, tol).point, mean, cov,
+            _validated=(mean, cov, np.broadcast_to(chol, cov.shape)), **_sigma_params(params),
+        )
+    elif method in ("fuzzy_linearization", "fuzzy_sigma_point"):
+        from .fuzzy import get_model
+
+        model = get_model(params.get("sector_deg", 7.5), params.get("membership", "gaussian"))
+        if method == "fuzzy_linearization":
+            out_mean, out_cov = model.linearize(mean, cov)
+        else:
+            out_mean, out_cov = unscented_transform(
+                model.point, mean, cov,
+                _validated=(mean, cov, np.broadcast_to(chol, cov.shape)),
+                **_sigma_params(params),
+            )
+    else:
+        from .monte_carlo import monte_carlo_crossing
+
+        mc = monte_carlo_crossing(
+            mean, cov, n_samples=params.get("n_samples", 100_000), seed=params.get("seed", 0),
+            robust=params.get("robust", True), parallel_tol=tol,
+        )
+        out_mean, out_cov = mc.mean, mc.cov
+    std, rho = std_and_rho(out_cov)
+    return CrossingEstimate(
+        mean=out_mean, cov=out_cov, std=std, rho=rho, valid=crossing.valid,
+        s_robot=crossing.s_robot, s_human=crossing.s_human, sin_angle=crossing.sin_angle,
+        method=method,
+    )
+
+
+def _sigma_params(params: dict) -> dict:
+    return {
+        "kind": params.get("kind", "merwe"),
+        "alpha": params.get("alpha", DEFAULT_ALPHA),
+        "beta": params.get("beta", DEFAULT_BETA),
+        "kappa": params.get("kappa", DEFAULT_KAPPA),
+    }
+
+
+def _estimate_scalar(m_arr, c_arr, method, params, tol) -> CrossingEstimate:
+    m = m_arr.tolist()
+    if not math.isfinite(sum(m)) and not all(map(math.isfinite, m)):
+        raise ValueError("mean must be finite; got NaN or inf entries")
+    C, L, active = fastpath.check_cov_scalar(c_arr.tolist())
+    if method == "linearization":
+        res = fastpath.linearize_scalar(m, C, active, tol)
+    else:
+        c, w, wc_sum = _scalar_weights(len(active), **_sigma_params(params))
+        res = fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, tol)
+    return result_from_scalar(res, method)
+
+
+@functools.lru_cache(maxsize=64)
+def _scalar_weights(n: int, kind: str, alpha: float, beta: float, kappa: float):
+    """``(spread, non-centre weight, sum of covariance weights)`` for ``n`` inputs."""
+    if n == 0:
+        sigma_weights(1, kind, alpha, beta, kappa)  # still validate the parameters
+        return 1.0, 0.0, 2.0
+    c, wm, wc = sigma_weights(n, kind, alpha, beta, kappa)
+    return float(c), float(wm[-1]), float(wc.sum())
+
+
+def result_from_scalar(res: tuple, method: str) -> CrossingEstimate:
+    """Wrap a fast-path tuple ``(x_c, y_c, Pxx, Pxy, Pyy, s_R, s_H, sin, valid)``."""
+    xc, yc, pxx, pxy, pyy, s_r, s_h, s, valid = res
+    sx = pxx ** 0.5 if pxx > 0.0 else 0.0
+    sy = pyy ** 0.5 if pyy > 0.0 else 0.0
+    rho = pxy / (sx * sy) if sx > 0.0 and sy > 0.0 else 0.0
+    rho = min(1.0, max(-1.0, rho))
+    return CrossingEstimate(
+        mean=np.array((xc, yc)), cov=np.array(((pxx, pxy), (pxy, pyy))), std=np.array((sx, sy)),
+        rho=np.float64(rho), valid=np.bool_(valid), s_robot=np.float64(s_r),
+        s_human=np.float64(s_h), sin_angle=np.float64(s), method=method,
+    )

@@ -1,0 +1,213 @@
+"""Scalar fast path: one crossing problem in pure Python floats.
+
+The environment estimates one crossing per step, where numpy's per-call overhead (about a
+microsecond per operation on tiny arrays) would dominate. These functions compute exactly
+what :func:`hrnav_env.core.linearization.linearize` and the sigma-point transformation of
+:mod:`hrnav_env.core.sigma_points` compute (tests check agreement to 1e-12), for a single
+problem given as plain floats:
+
+* ``m``: the six inputs ``(phi_R, phi_H, x_R, y_R, x_H, y_H)``;
+* ``C``: the 6x6 input covariance as a list of 6 row lists, symmetric PSD (validated by
+  the caller, e.g. :func:`check_cov_scalar`).
+
+Both return the tuple ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``.
+
+The sigma-point version exploits the lower-triangular Cholesky factor: only its first two
+columns move a heading, so the images of the other ``2 (k - 2)`` points reuse the
+cosines and sines of the mean headings, and ``cos(phi +- d)`` comes from one ``cos d`` and
+``sin d`` by the angle-sum formulas.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .geometry import PARALLEL_TOL
+
+_NAN_SENTINEL_MSG = "cov must be finite; got NaN or inf entries"
+
+
+def check_cov_scalar(cov_rows: list, rtol: float = 1e-9):
+    """Validate a 6x6 covariance given as nested lists; return ``(C, L, active)``.
+
+    The rows are symmetrised in place (pass a copy, e.g. ``ndarray.tolist()``).
+
+    ``C`` is the exactly symmetrised matrix, ``L`` its semi-definite lower Cholesky factor
+    restricted to the *active* inputs (non-zero variance), ``active`` their indices.
+    Raises ``ValueError`` (naming ``cov``) for non-finite, asymmetric or non-PSD input.
+    """
+    if len(cov_rows) != 6 or any(len(r) != 6 for r in cov_rows):
+        raise ValueError("cov must have shape (6, 6)")
+    # one NaN or inf anywhere makes the sum non-finite; only then look closer
+    if not math.isfinite(sum(map(sum, cov_rows))) and not all(
+        math.isfinite(v) for r in cov_rows for v in r
+    ):
+        raise ValueError(_NAN_SENTINEL_MSG)
+    diag = [cov_rows[i][i] for i in range(6)]
+    if min(diag) < 0.0:
+        raise ValueError("cov must have non-negative variances on its diagonal")
+    scale = max(diag)
+    tol = rtol * scale + 1e-300
+    C = cov_rows  # callers pass a fresh list (ndarray.tolist()), safe to symmetrise in place
+    for i in range(5):
+        ri = C[i]
+        for j in range(i + 1, 6):
+            a = ri[j]
+            b = C[j][i]
+            if a != b:
+                if abs(a - b) > tol:
+                    raise ValueError(
+                        f"cov must be symmetric (within relative tolerance {rtol})"
+                    )
+                ri[j] = C[j][i] = 0.5 * (a + b)
+    active = [i for i in range(6) if diag[i] > 0.0]
+    if len(active) < 6:
+        # an input with zero variance must have zero covariances, or cov is not PSD
+        for i in range(6):
+            if diag[i] == 0.0:
+                lo, hi = min(C[i]), max(C[i])
+                if hi > tol or lo < -tol:
+                    raise ValueError("cov must be positive semi-definite")
+    return C, _cholesky_active(C, active, scale), active
+
+
+def _cholesky_active(C, active, scale, rtol=1e-10):
+    """Semi-definite Cholesky of the active sub-block; rows/cols indexed like ``active``.
+
+    A pivot below ``-sqrt(rtol) * scale``, or a zero pivot whose column below is not zero,
+    means a negative eigenvalue: ``ValueError``.
+    """
+    k = len(active)
+    L = [[0.0] * k for _ in range(k)]
+    ptol = rtol * scale
+    ntol = math.sqrt(rtol) * scale
+    for jj in range(k):
+        j = active[jj]
+        Lj = L[jj]
+        piv = C[j][j]
+        for q in range(jj):
+            piv -= Lj[q] * Lj[q]
+        if piv < -ntol:
+            raise ValueError("cov must be positive semi-definite")
+        zero = piv <= ptol
+        d = 1.0 if zero else math.sqrt(piv)
+        if not zero:
+            Lj[jj] = d
+        inv = 1.0 / d
+        for ii in range(jj + 1, k):
+            Li = L[ii]
+            v = C[active[ii]][j]
+            for q in range(jj):
+                v -= Li[q] * Lj[q]
+            if zero:
+                if abs(v) > ntol:
+                    raise ValueError("cov must be positive semi-definite")
+            else:
+                Li[jj] = v * inv
+    return L
+
+
+def _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol):
+    s = cr * sh - sr * ch
+    den = s if abs(s) >= tol else (-tol if s < 0.0 else tol)
+    dx = xh - xr
+    dy = yh - yr
+    s_r = (dx * sh - dy * ch) / den
+    s_h = (dx * sr - dy * cr) / den
+    return xr + s_r * cr, yr + s_r * sr, s_r, s_h, s
+
+
+def linearize_scalar(m, C, active, tol: float = PARALLEL_TOL):
+    """Statistical linearization of one problem (eq 13-24, 29-33) in pure Python."""
+    phr, phh, xr, yr, xh, yh = m
+    cr, sr = math.cos(phr), math.sin(phr)
+    ch, sh = math.cos(phh), math.sin(phh)
+    xc, yc, s_r, s_h, s = _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol)
+    den = s if abs(s) >= tol else (-tol if s < 0.0 else tol)
+    inv = 1.0 / den
+    a_r = s_r * inv
+    a_h = s_h * inv
+    m00, m01 = -cr * sh * inv, cr * ch * inv
+    m10, m11 = -sr * sh * inv, sr * ch * inv
+    j0 = (a_r * ch, -a_h * cr, 1.0 + m00, m01, -m00, -m01)
+    j1 = (a_r * sh, -a_h * sr, m10, 1.0 + m11, -m10, -m11)
+    pxx = pxy = pyy = 0.0
+    for i in active:
+        ci = C[i]
+        t0 = t1 = 0.0
+        for j in active:
+            c = ci[j]
+            t0 += c * j0[j]
+            t1 += c * j1[j]
+        pxx += j0[i] * t0
+        pxy += j1[i] * t0
+        pyy += j1[i] * t1
+    valid = abs(s) >= tol and s_r >= 0.0 and s_h >= 0.0
+    return xc, yc, pxx, pxy, pyy, s_r, s_h, s, valid
+
+
+def sigma_point_scalar(m, L, active, c_spread, wc_sum, w, tol: float = PARALLEL_TOL):
+    """Sigma-point transformation of one problem (eq 37-42) in pure Python.
+
+    ``L`` is the Cholesky factor over ``active`` inputs (from :func:`check_cov_scalar`);
+    ``c_spread, wc_sum, w`` are the spread ``n + lambda``, the sum of covariance weights
+    and the common weight of the non-centre points for ``n = len(active)``.
+    Moments are accumulated around the centre image.
+    """
+    phr, phh, xr, yr, xh, yh = m
+    cr, sr = math.cos(phr), math.sin(phr)
+    ch, sh = math.cos(phh), math.sin(phh)
+    x0, y0, s_r, s_h, s = _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol)
+    valid = abs(s) >= tol and s_r >= 0.0 and s_h >= 0.0
+    k = len(active)
+    if k == 0:
+        return x0, y0, 0.0, 0.0, 0.0, s_r, s_h, s, valid
+    root = math.sqrt(c_spread)
+    sdx = sdy = 0.0
+    sxx = sxy = syy = 0.0
+    for col in range(k):
+        off = [0.0] * 6
+        nonzero = False
+        for row in range(col, k):
+            v = L[row][col]
+            if v != 0.0:
+                off[active[row]] = v * root
+                nonzero = True
+        if not nonzero:
+            # zero pivot: both points coincide with the centre, images d = 0
+            continue
+        dr, dh = off[0], off[1]
+        if dr != 0.0:
+            cd, sd = math.cos(dr), math.sin(dr)
+            crp, srp = cr * cd - sr * sd, sr * cd + cr * sd
+            crm, srm = cr * cd + sr * sd, sr * cd - cr * sd
+        else:
+            crp = crm = cr
+            srp = srm = sr
+        if dh != 0.0:
+            cd, sd = math.cos(dh), math.sin(dh)
+            chp, shp = ch * cd - sh * sd, sh * cd + ch * sd
+            chm, shm = ch * cd + sh * sd, sh * cd - ch * sd
+        else:
+            chp = chm = ch
+            shp = shm = sh
+        ax, ay, _, _, _ = _crossing(crp, srp, chp, shp, xr + off[2], yr + off[3],
+                                    xh + off[4], yh + off[5], tol)
+        bx, by, _, _, _ = _crossing(crm, srm, chm, shm, xr - off[2], yr - off[3],
+                                    xh - off[4], yh - off[5], tol)
+        ax -= x0
+        ay -= y0
+        bx -= x0
+        by -= y0
+        sdx += ax + bx
+        sdy += ay + by
+        sxx += ax * ax + bx * bx
+        sxy += ax * ay + bx * by
+        syy += ay * ay + by * by
+    dx_ = w * sdx
+    dy_ = w * sdy
+    g = wc_sum - 2.0
+    pxx = w * sxx + g * dx_ * dx_
+    pxy = w * sxy + g * dx_ * dy_
+    pyy = w * syy + g * dy_ * dy_
+    return x0 + dx_, y0 + dy_, pxx, pxy, pyy, s_r, s_h, s, valid
