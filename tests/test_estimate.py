@@ -28,7 +28,8 @@ def test_scalar_fast_path_equals_batched(method):
         single = estimate_crossing(x, cov, method)
         batch = estimate_crossing(x[None], cov[None], method)
         np.testing.assert_allclose(single.mean, batch.mean[0], atol=1e-9)
-        np.testing.assert_allclose(single.cov, batch.cov[0], rtol=1e-9, atol=1e-12)
+        # alpha = 1e-3 amplifies rounding of the images by ~1/alpha^2: ~1e-10 absolute
+        np.testing.assert_allclose(single.cov, batch.cov[0], rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(single.std, batch.std[0], rtol=1e-9)
         np.testing.assert_allclose(single.rho, batch.rho[0], atol=1e-9)
         assert bool(single.valid) == bool(batch.valid[0])

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fastpath
+from . import batched, fastpath
 from ._checks import as_covariance, as_vector, check_choice
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
-from .linearization import propagate, std_and_rho
+from .linearization import std_and_rho
 from .sigma_points import (
     DEFAULT_ALPHA,
     DEFAULT_BETA,
@@ -140,6 +140,8 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
         c_arr = np.asarray(cov, dtype=np.float64)
         if m_arr.shape == (6,) and c_arr.shape == (6, 6):
             return _estimate_scalar(m_arr, c_arr, method, params, tol)
+    if method in ("linearization", "sigma_point"):
+        return _estimate_batched(mean, cov, method, params, tol)
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
@@ -147,16 +149,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     cov = np.broadcast_to(cov, (*shape, 6, 6))
     crossing = _crossing_unchecked(mean, tol)
 
-    if method == "linearization":
-        from .geometry import _jacobian_unchecked
-
-        out_mean, out_cov = crossing.point, propagate(_jacobian_unchecked(mean, tol), cov)
-    elif method == "sigma_point":
-        out_mean, out_cov = unscented_transform(
-            lambda x: _crossing_unchecked(x, tol).point, mean, cov,
-            _validated=(mean, cov, np.broadcast_to(chol, cov.shape)), **_sigma_params(params),
-        )
-    elif method in ("fuzzy_linearization", "fuzzy_sigma_point"):
+    if method in ("fuzzy_linearization", "fuzzy_sigma_point"):
         from .fuzzy import get_model
 
         model = get_model(params.get("sector_deg", 7.5), params.get("membership", "gaussian"))
@@ -181,6 +174,55 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
         mean=out_mean, cov=out_cov, std=std, rho=rho, valid=crossing.valid,
         s_robot=crossing.s_robot, s_human=crossing.s_human, sin_angle=crossing.sin_angle,
         method=method,
+    )
+
+
+def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
+    """Linearization or sigma points for a batch, structure of arrays (:mod:`.batched`)."""
+    mean = np.asarray(mean, dtype=np.float64)
+    cov = np.asarray(cov, dtype=np.float64)
+    if mean.ndim < 1 or mean.shape[-1] != 6:
+        raise ValueError(f"mean must have shape (..., 6); got shape {mean.shape}")
+    if cov.ndim < 2 or cov.shape[-2:] != (6, 6):
+        raise ValueError(f"cov must have shape (..., 6, 6); got shape {cov.shape}")
+    try:
+        shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
+    except ValueError:
+        raise ValueError(f"cov batch shape {cov.shape[:-2]} does not broadcast with the "
+                         f"mean's batch shape {mean.shape[:-1]}") from None
+    n = math.prod(shape)
+    m2 = np.broadcast_to(mean, (*shape, 6)).reshape(n, 6)
+    c2 = np.broadcast_to(cov, (*shape, 6, 6)).reshape(n, 6, 6)
+    m, s, mask, scale = batched.validate(m2, c2)
+    if method == "sigma_point":
+        sp = _sigma_params(params)
+    out = [np.empty(n) for _ in range(8)] + [np.empty(n, dtype=bool)]
+    for active, index in batched.group_by_known_inputs(mask):
+        if index is None:
+            mg, sg, scg = m, s, scale
+        else:
+            mg = [v[index] for v in m]
+            sg = {key: v[index] for key, v in s.items()}
+            scg = scale[index]
+        chol = batched.cholesky(sg, active, scg)  # also the PSD check
+        if method == "linearization":
+            res = batched.linearize(mg, sg, active, tol)
+        else:
+            c, w, wc_sum = _scalar_weights(len(active), **sp)
+            res = batched.sigma_point(mg, chol, active, c, wc_sum, w, tol)
+        for dst, src in zip(out, res, strict=True):
+            if index is None:
+                dst[...] = src
+            else:
+                dst[index] = src
+    xc, yc, pxx, pxy, pyy, s_r, s_h, s_ang, valid = out
+    out_mean = np.stack((xc, yc), axis=-1).reshape(*shape, 2)
+    out_cov = np.stack((pxx, pxy, pxy, pyy), axis=-1).reshape(*shape, 2, 2)
+    std, rho = std_and_rho(out_cov)
+    return CrossingEstimate(
+        mean=out_mean, cov=out_cov, std=std, rho=rho, valid=valid.reshape(shape),
+        s_robot=s_r.reshape(shape), s_human=s_h.reshape(shape),
+        sin_angle=s_ang.reshape(shape), method=method,
     )
 
 

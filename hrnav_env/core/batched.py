@@ -1,0 +1,211 @@
+"""Vectorised crossing estimates for many problems at once (structure of arrays).
+
+:func:`estimate_crossing` sends batches of the ``"linearization"`` and ``"sigma_point"``
+methods here. The generic :func:`hrnav_env.core.sigma_points.unscented_transform` works on
+``(..., 2n+1, n)`` point arrays and evaluates four trigonometric functions per point;
+this module computes the same numbers (tests check agreement to 1e-12) from one
+contiguous array per input and per covariance entry, and
+
+* validates the covariance on its 21 distinct entries only, with a semi-definite
+  Cholesky over the inputs that carry variance anywhere in the batch;
+* builds sigma points only along the Cholesky columns, and evaluates cosines and sines
+  of the mean headings once: a lower-triangular factor moves a heading only in its first
+  two columns, whose images reuse those values through the angle-sum formulas;
+* groups problems by their set of known (zero-variance) inputs, so that a batch equals a
+  loop over its problems exactly (the sigma-point weights depend on that set).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._checks import SYM_RTOL
+
+_PAIRS = [(i, j) for i in range(6) for j in range(i + 1)]  # lower triangle, row-major
+_OFF_I = np.array([i for i, j in _PAIRS if i != j])
+_OFF_J = np.array([j for i, j in _PAIRS if i != j])
+_LO = np.array([6 * i + j for i, j in _PAIRS if i != j])
+_UP = np.array([6 * j + i for i, j in _PAIRS if i != j])
+
+
+def validate(mean: np.ndarray, cov: np.ndarray):
+    """Check a batch ``mean (M, 6)``, ``cov (M, 6, 6)`` and split it into entry arrays.
+
+    Returns ``(m, s, var_mask, scale)``: ``m[i]`` the (M,) array of input ``i``,
+    ``s[(i, j)]`` (``i >= j``) the symmetrised covariance entries, ``var_mask`` (M, 6) the
+    inputs with non-zero variance and ``scale`` (M,) the largest variance. Raises
+    ``ValueError`` naming ``mean`` or ``cov``.
+    """
+    if not math.isfinite(float(mean.sum())) and not np.all(np.isfinite(mean)):
+        raise ValueError("mean must be finite; got NaN or inf entries")
+    # one contiguous row per covariance entry: every check below reads whole rows
+    ft = np.ascontiguousarray(cov.reshape(-1, 36).T)
+    if not math.isfinite(float(ft.sum())) and not np.all(np.isfinite(ft)):
+        raise ValueError("cov must be finite; got NaN or inf entries")
+    diag = ft[::7]
+    if diag.min() < 0.0:
+        raise ValueError("cov must have non-negative variances on its diagonal")
+    scale = diag.max(axis=0)
+    a, b = ft[_LO], ft[_UP]
+    if not np.array_equal(a, b):
+        tol = SYM_RTOL * scale + 1e-300
+        if np.any(np.abs(a - b) > tol):
+            raise ValueError(f"cov must be symmetric (within relative tolerance {SYM_RTOL})")
+        a = 0.5 * (a + b)
+    mask = diag > 0.0
+    # a known input (zero variance) must have zero covariances, or cov is not PSD
+    if not mask.all():
+        known = ~mask
+        touches = known[_OFF_I] | known[_OFF_J]
+        tol = SYM_RTOL * scale + 1e-300
+        if np.any(touches & (np.abs(a) > tol)):
+            raise ValueError("cov must be positive semi-definite")
+    s = {}
+    k = 0
+    for i, j in _PAIRS:
+        if i == j:
+            s[(i, i)] = diag[i]
+        else:
+            s[(i, j)] = a[k]
+            k += 1
+    m = [mean[:, i] for i in range(6)]
+    return m, s, mask.T, scale
+
+
+def cholesky(s: dict, active: list[int], scale: np.ndarray, rtol: float = 1e-10) -> dict:
+    """Semi-definite lower Cholesky factor over ``active`` inputs, as entry arrays.
+
+    Returns ``L[(r, q)]`` for active-index pairs ``r >= q``. A clearly negative pivot, or
+    a zero pivot with a non-zero column below it, raises ``ValueError`` (not PSD).
+    """
+    L: dict = {}
+    ptol = rtol * scale
+    ntol = math.sqrt(rtol) * scale
+    k = len(active)
+    for q in range(k):
+        piv = s[(active[q], active[q])].copy()
+        for p in range(q):
+            piv -= L[(q, p)] ** 2
+        if np.any(piv < -ntol):
+            raise ValueError("cov must be positive semi-definite")
+        zero = piv <= ptol
+        d = np.sqrt(np.where(zero, 1.0, piv))
+        L[(q, q)] = np.where(zero, 0.0, d)
+        inv = 1.0 / d
+        for r in range(q + 1, k):
+            v = s[(active[r], active[q])].copy()
+            for p in range(q):
+                v -= L[(r, p)] * L[(q, p)]
+            if np.any(zero & (np.abs(v) > ntol)):
+                raise ValueError("cov must be positive semi-definite")
+            L[(r, q)] = np.where(zero, 0.0, v * inv)
+    return L
+
+
+def _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol):
+    s = cr * sh - sr * ch
+    den = np.where(np.abs(s) < tol, np.where(s < 0.0, -tol, tol), s)
+    dx = xh - xr
+    dy = yh - yr
+    inv = 1.0 / den
+    s_r = (dx * sh - dy * ch) * inv
+    s_h = (dx * sr - dy * cr) * inv
+    return xr + s_r * cr, yr + s_r * sr, s_r, s_h, s, inv
+
+
+def _trig(m):
+    return np.cos(m[0]), np.sin(m[0]), np.cos(m[1]), np.sin(m[1])
+
+
+def linearize(m, s, active, tol):
+    """Linearized crossing (eq 13-33) from entry arrays; returns the 9-tuple of arrays."""
+    cr, sr, ch, sh = _trig(m)
+    xc, yc, s_r, s_h, s_ang, inv = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
+    a_r = s_r * inv
+    a_h = s_h * inv
+    m00, m01 = -cr * sh * inv, cr * ch * inv
+    m10, m11 = -sr * sh * inv, sr * ch * inv
+    j0 = {0: a_r * ch, 1: -a_h * cr, 2: 1.0 + m00, 3: m01, 4: -m00, 5: -m01}
+    j1 = {0: a_r * sh, 1: -a_h * sr, 2: m10, 3: 1.0 + m11, 4: -m10, 5: -m11}
+    pxx = np.zeros_like(xc)
+    pxy = np.zeros_like(xc)
+    pyy = np.zeros_like(xc)
+    for a in active:
+        for b in active:
+            if b > a:
+                continue
+            c = s[(a, b)]
+            if a == b:
+                pxx += j0[a] * j0[a] * c
+                pxy += j0[a] * j1[a] * c
+                pyy += j1[a] * j1[a] * c
+            else:
+                pxx += 2.0 * j0[a] * j0[b] * c
+                pxy += (j0[a] * j1[b] + j0[b] * j1[a]) * c
+                pyy += 2.0 * j1[a] * j1[b] * c
+    valid = (np.abs(s_ang) >= tol) & (s_r >= 0.0) & (s_h >= 0.0)
+    return xc, yc, pxx, pxy, pyy, s_r, s_h, s_ang, valid
+
+
+def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
+    """Sigma-point crossing (eq 37-42) from entry arrays and the Cholesky entries.
+
+    Moments accumulate around the centre image as in
+    :func:`hrnav_env.core.sigma_points.moments_around_centre`.
+    """
+    cr, sr, ch, sh = _trig(m)
+    x0, y0, s_r, s_h, s_ang, _ = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
+    valid = (np.abs(s_ang) >= tol) & (s_r >= 0.0) & (s_h >= 0.0)
+    k = len(active)
+    zero = np.zeros_like(x0)
+    sdx, sdy, sxx, sxy, syy = (zero.copy() for _ in range(5))
+    root = math.sqrt(c_spread)
+    for q in range(k):
+        off = {active[r]: root * L[(r, q)] for r in range(q, k)}
+        if 0 in off:
+            cd, sd = np.cos(off[0]), np.sin(off[0])
+            crp, srp = cr * cd - sr * sd, sr * cd + cr * sd
+            crm, srm = cr * cd + sr * sd, sr * cd - cr * sd
+        else:
+            crp = crm = cr
+            srp = srm = sr
+        if 1 in off:
+            cd, sd = np.cos(off[1]), np.sin(off[1])
+            chp, shp = ch * cd - sh * sd, sh * cd + ch * sd
+            chm, shm = ch * cd + sh * sd, sh * cd - ch * sd
+        else:
+            chp = chm = ch
+            shp = shm = sh
+        pos = [off.get(i) for i in range(2, 6)]
+        plus = [m[i + 2] if p is None else m[i + 2] + p for i, p in enumerate(pos)]
+        minus = [m[i + 2] if p is None else m[i + 2] - p for i, p in enumerate(pos)]
+        ax, ay = _crossing(crp, srp, chp, shp, *plus, tol)[:2]
+        bx, by = _crossing(crm, srm, chm, shm, *minus, tol)[:2]
+        ax, ay, bx, by = ax - x0, ay - y0, bx - x0, by - y0
+        sdx += ax + bx
+        sdy += ay + by
+        sxx += ax * ax + bx * bx
+        sxy += ax * ay + bx * by
+        syy += ay * ay + by * by
+    dx, dy = w * sdx, w * sdy
+    g = wc_sum - 2.0
+    return (x0 + dx, y0 + dy, w * sxx + g * dx * dx, w * sxy + g * dx * dy,
+            w * syy + g * dy * dy, s_r, s_h, s_ang, valid)
+
+
+def group_by_known_inputs(mask: np.ndarray):
+    """Index arrays of the problems sharing each set of uncertain inputs.
+
+    Returns a list of ``(active, index)``; ``index`` is ``None`` when every problem shares
+    one set (the common case, no gathering needed).
+    """
+    codes = mask.astype(np.int64) @ (1 << np.arange(6))
+    first = int(codes[0])
+    if np.all(codes == first):
+        return [([i for i in range(6) if first >> i & 1], None)]
+    out = []
+    for code in np.unique(codes):
+        out.append(([i for i in range(6) if int(code) >> i & 1], np.nonzero(codes == code)[0]))
+    return out
