@@ -1,7 +1,8 @@
 """hrnav_env: human-robot crossing-point uncertainty, as math and as a Gymnasium environment.
 
-``import hrnav_env`` is cheap: it loads the numpy core and registers the environment ids;
-pymunk, pygame and torch are imported only by the parts that need them.
+``import hrnav_env`` is cheap: it loads the numpy core and registers ``HRCrossing-v0``
+with Gymnasium; pymunk, pygame and torch are imported only by the parts that need them
+(the environment class is imported when ``gym.make`` builds it).
 """
 
 from .core import (
@@ -9,12 +10,54 @@ from .core import (
     crossing_point,
     estimate_crossing,
 )
+from .core.inverse import (
+    linearization_inverse,
+    max_equal_heading_std,
+    sigma_point_inverse,
+)
 
 __version__ = "0.1.0"
 
+#: Default time limit of HRCrossing-v0 in control steps (30 s at 0.12 s per step).
+MAX_EPISODE_STEPS = 250
+
+try:
+    from gymnasium.envs.registration import register, registry
+except ImportError:  # the numpy core stays usable without gymnasium
+    registry = None
+if registry is not None and "HRCrossing-v0" not in registry:
+    register(
+        id="HRCrossing-v0",
+        entry_point="hrnav_env.envs.hr_crossing:HRCrossingEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
+
+
+def __getattr__(name):
+    # the environment classes pull in pymunk: import them on first use only
+    if name in ("HRCrossingEnv", "HRCrossingConfig"):
+        from . import envs
+
+        return getattr(envs, name)
+    if name in ("SafetyShield", "SafetyGymnasiumWrapper", "CostPenaltyReward"):
+        from . import safety
+
+        return getattr(safety, name)
+    raise AttributeError(f"module 'hrnav_env' has no attribute {name!r}")
+
+
 __all__ = [
+    "MAX_EPISODE_STEPS",
+    "CostPenaltyReward",
     "CrossingEstimate",
+    "HRCrossingConfig",
+    "HRCrossingEnv",
+    "SafetyGymnasiumWrapper",
+    "SafetyShield",
     "__version__",
     "crossing_point",
     "estimate_crossing",
+    "linearization_inverse",
+    "max_equal_heading_std",
+    "sigma_point_inverse",
 ]

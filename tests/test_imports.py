@@ -1,31 +1,39 @@
-"""Layering: the math core imports numpy only; importing hrnav_env stays cheap."""
+"""Layering: the math core needs numpy only; importing hrnav_env stays cheap."""
 
 import subprocess
 import sys
 
-import pytest
+BLOCKED = ("gymnasium", "pymunk", "pygame", "torch", "stable_baselines3", "scipy",
+           "matplotlib", "filterpy")
 
-CHECK = """
+CORE_ONLY = f"""
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in {BLOCKED!r}:
+            raise ImportError("blocked: " + name)
+sys.meta_path.insert(0, Block())
+import pkgutil, hrnav_env.core
+for m in pkgutil.iter_modules(hrnav_env.core.__path__):
+    importlib.import_module("hrnav_env.core." + m.name)
+print("ok")
+"""
+
+LOADED = """
 import sys
-import {module}
-heavy = sorted(m for m in ("gymnasium", "pymunk", "pygame", "torch", "stable_baselines3",
-                           "scipy", "matplotlib") if m in sys.modules)
-print(",".join(heavy))
+import hrnav_env
+print(",".join(sorted(m for m in {blocked!r} if m in sys.modules)))
 """
 
 
-def _loaded(module):
-    out = subprocess.run([sys.executable, "-c", CHECK.format(module=module)],
-                         capture_output=True, text=True, check=True)
-    return set(filter(None, out.stdout.strip().split(",")))
-
-
-@pytest.mark.parametrize("module", ["hrnav_env.core", "hrnav_env.core.fuzzy",
-                                    "hrnav_env.core.estimate"])
-def test_core_imports_numpy_only(module):
-    assert _loaded(module) == set()
+def test_core_runs_with_only_numpy():
+    # every core module imports with gymnasium, pymunk, pygame, scipy... made unimportable
+    out = subprocess.run([sys.executable, "-c", CORE_ONLY], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 
 
 def test_hrnav_env_import_is_cheap():
-    # gymnasium is needed to register the environment; nothing heavier
-    assert _loaded("hrnav_env") <= {"gymnasium"}
+    # gymnasium is needed to register the environment; nothing heavier is loaded
+    out = subprocess.run([sys.executable, "-c", LOADED.format(blocked=BLOCKED)],
+                         capture_output=True, text=True, check=True)
+    assert set(filter(None, out.stdout.strip().split(","))) <= {"gymnasium"}

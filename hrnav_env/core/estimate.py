@@ -164,11 +164,14 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     else:
         from .monte_carlo import monte_carlo_crossing
 
+        robust = params.get("robust", True)
         mc = monte_carlo_crossing(
             mean, cov, n_samples=params.get("n_samples", 100_000), seed=params.get("seed", 0),
-            robust=params.get("robust", True), parallel_tol=tol,
+            robust=robust, parallel_tol=tol,
         )
-        out_mean, out_cov = mc.mean, mc.cov
+        # robust: median and MAD-based covariance, stable under the heavy tails of a
+        # crossing of noisy lines; plain: sample mean and covariance
+        out_mean, out_cov = (mc.robust_location, mc.robust_cov) if robust else (mc.mean, mc.cov)
     std, rho = std_and_rho(out_cov)
     return CrossingEstimate(
         mean=out_mean, cov=out_cov, std=std, rho=rho, valid=crossing.valid,
