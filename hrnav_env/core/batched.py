@@ -123,12 +123,19 @@ def linearize(m, s, active, tol):
     """Linearized crossing (eq 13-33) from entry arrays; returns the 9-tuple of arrays."""
     cr, sr, ch, sh = _trig(m)
     xc, yc, s_r, s_h, s_ang, inv = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
-    a_r = s_r * inv
-    a_h = s_h * inv
-    m00, m01 = -cr * sh * inv, cr * ch * inv
-    m10, m11 = -sr * sh * inv, sr * ch * inv
-    j0 = {0: a_r * ch, 1: -a_h * cr, 2: 1.0 + m00, 3: m01, 4: -m00, 5: -m01}
-    j1 = {0: a_r * sh, 1: -a_h * sr, 2: m10, 3: 1.0 + m11, 4: -m10, 5: -m11}
+    # only the Jacobian columns of inputs that carry variance are needed
+    j0, j1 = {}, {}
+    if 0 in active:
+        a_r = s_r * inv
+        j0[0], j1[0] = a_r * ch, a_r * sh
+    if 1 in active:
+        a_h = s_h * inv
+        j0[1], j1[1] = -a_h * cr, -a_h * sr
+    if any(i >= 2 for i in active):
+        m00, m01 = -cr * sh * inv, cr * ch * inv
+        m10, m11 = -sr * sh * inv, sr * ch * inv
+        j0.update({2: 1.0 + m00, 3: m01, 4: -m00, 5: -m01})
+        j1.update({2: m10, 3: 1.0 + m11, 4: -m10, 5: -m11})
     pxx = np.zeros_like(xc)
     pxy = np.zeros_like(xc)
     pyy = np.zeros_like(xc)

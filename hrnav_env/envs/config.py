@@ -1,0 +1,285 @@
+"""Configuration of ``HRCrossing-v0``: one typed, validated object with documented defaults.
+
+:class:`HRCrossingConfig` nests one section per concern: ``world``, ``robot``,
+``pedestrian``, ``sensor``, ``scenario`` (from :mod:`hrnav_env.world.config`), and
+``estimator``, ``risk``, ``reward``, ``observation`` defined here. Every section validates
+itself on construction and raises ``ValueError`` naming the field.
+
+It is accepted by ``gym.make("HRCrossing-v0", config=...)``; keyword overrides go on top
+(:meth:`HRCrossingConfig.from_kwargs`):
+
+* a top-level field or shortcut: ``uncertainty="linearization"``,
+  ``observe_crossing=False``, ``scenario="paper"``, ``action_mode="wheels"``, ...;
+* a section as a dict or object: ``pedestrian={"heading_std": 0.2}``;
+* a dotted name: ``**{"sensor.heading_std": 0.05}`` or ``overrides={...}``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from ..core.estimate import METHOD_PARAMS, METHODS
+from ..safety.risk import RiskConfig
+from ..world.config import (
+    PedestrianConfig,
+    RobotConfig,
+    ScenarioConfig,
+    SensorConfig,
+    WorldConfig,
+    check_compatible,
+)
+
+ACTION_MODES = ("unicycle", "wheels")
+TRACKERS = ("ukf", "none")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """How the crossing estimate is computed each step.
+
+    Attributes
+    ----------
+    uncertainty : str
+        Method of :func:`hrnav_env.core.estimate_crossing`: ``"linearization"``,
+        ``"sigma_point"`` (default), ``"fuzzy_linearization"``, ``"fuzzy_sigma_point"``
+        or ``"monte_carlo"`` (slow; for reference runs).
+    method_params : dict
+        Extra parameters of that method (e.g. ``{"alpha": 0.5}`` or
+        ``{"sector_deg": 15}``); names are checked against the method.
+    tracker : str
+        ``"ukf"`` (default): the pedestrian's ``(phi_H, x_H, y_H)`` mean and covariance come
+        from the core's sigma-point Kalman filter fed by the noisy sensor. ``"none"``: the
+        raw measurement is used with the sensor's nominal noise as its covariance.
+    tracker_heading_rate_std : float
+        Process noise of the tracker's heading random walk (rad/sqrt(s)).
+    tracker_speed_rate_std : float
+        Process noise of the tracker's speed random walk (m/s/sqrt(s)).
+    min_speed : float
+        Below this pedestrian speed (m/s, as tracked) the walking direction is
+        meaningless and the crossing is reported invalid.
+    """
+
+    uncertainty: str = "sigma_point"
+    method_params: dict = field(default_factory=dict)
+    tracker: str = "ukf"
+    tracker_heading_rate_std: float = 0.3
+    tracker_speed_rate_std: float = 0.3
+    min_speed: float = 0.1
+
+    def __post_init__(self):
+        if self.uncertainty not in METHODS:
+            raise ValueError(f"uncertainty must be one of {METHODS}; got {self.uncertainty!r}")
+        if not isinstance(self.method_params, dict):
+            raise ValueError("estimator.method_params must be a dict")
+        unknown = set(self.method_params) - METHOD_PARAMS[self.uncertainty]
+        if unknown:
+            raise ValueError(
+                f"estimator.method_params has unknown parameter(s) {sorted(unknown)} for "
+                f"uncertainty={self.uncertainty!r}; allowed: "
+                f"{sorted(METHOD_PARAMS[self.uncertainty])}"
+            )
+        if self.tracker not in TRACKERS:
+            raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got {self.tracker!r}")
+        for name in ("tracker_heading_rate_std", "tracker_speed_rate_std", "min_speed"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"estimator.{name} must be a finite number > 0; got {v!r}")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward terms, summed with these weights; each term is reported in ``info["rewards"]``.
+
+    The defaults are the pure task reward: the risk penalty is off (``risk = 0``) so that
+    penalising risk is the agent's choice (see the ``CostPenaltyReward`` wrapper and the
+    Lagrangian baseline), not baked into the environment.
+
+    Attributes
+    ----------
+    progress : float
+        Per metre of distance to the goal gained this step.
+    success : float
+        Once, on reaching the goal.
+    collision : float
+        Once, on a robot-pedestrian contact (negative).
+    time : float
+        Every step (negative): a pressure to finish.
+    risk : float
+        Times the step's collision-risk cost (negative or 0).
+    wall : float
+        Every step the robot touches a wall (negative or 0).
+    """
+
+    progress: float = 1.0
+    success: float = 10.0
+    collision: float = -10.0
+    time: float = -0.01
+    risk: float = 0.0
+    wall: float = -0.1
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not math.isfinite(v):
+                raise ValueError(f"reward.{f.name} must be finite; got {v!r}")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """What the observation vector contains (layout in :mod:`hrnav_env.envs.observation`).
+
+    Attributes
+    ----------
+    observe_crossing : bool
+        Include the crossing features (default). ``False`` is the *naive* observation:
+        goal, own motion and the tracked pedestrian only.
+    crossing_covariance : bool
+        With the crossing features, include its uncertainty (stds, correlation, risk).
+        ``False`` is the ablation "crossing mean without covariance".
+    distance_scale : float
+        Distances are divided by this (m) and clipped to [-1, 1].
+    time_scale : float
+        Times to the crossing are divided by this (s) and clipped to [-1, 1].
+    std_scale : float
+        Crossing stds ``s`` are squashed to ``s / (s + std_scale)`` in [0, 1).
+    """
+
+    observe_crossing: bool = True
+    crossing_covariance: bool = True
+    distance_scale: float = 15.0
+    time_scale: float = 10.0
+    std_scale: float = 0.5
+
+    def __post_init__(self):
+        for name in ("distance_scale", "time_scale", "std_scale"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"observation.{name} must be a finite number > 0; got {v!r}")
+
+
+@dataclass(frozen=True)
+class HRCrossingConfig:
+    """All settings of ``HRCrossing-v0``; see each section's class for fields and units.
+
+    The time limit is not part of this object: it is Gymnasium's ``TimeLimit``, set by the
+    registration (``max_episode_steps=250``, i.e. 30 s at the default 0.12 s control
+    period) and overridable with ``gym.make(..., max_episode_steps=N)``.
+
+    Attributes
+    ----------
+    action_mode : str
+        ``"unicycle"`` (default): action ``(a_v, a_w)`` in [-1, 1]^2 maps to
+        ``v = max_v (a_v + 1) / 2`` in [0, max_v] and ``omega = max_omega a_w``.
+        ``"wheels"``: action ``(a_l, a_r)`` maps to rim speeds ``max_wheel_speed * a``.
+    discomfort_distance : float
+        Centre distance below which the pedestrian is uncomfortable (m): a personal
+        space of the sum of the radii plus 0.5 m by default.
+    """
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    pedestrian: PedestrianConfig = field(default_factory=PedestrianConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    risk: RiskConfig = field(default_factory=RiskConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    action_mode: str = "unicycle"
+    discomfort_distance: float = 1.1
+
+    def __post_init__(self):
+        for name, cls in _SECTIONS.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise ValueError(f"{name} must be a {cls.__name__}; got {type(value).__name__}")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}; got "
+                             f"{self.action_mode!r}")
+        if not (math.isfinite(self.discomfort_distance) and self.discomfort_distance > 0):
+            raise ValueError("discomfort_distance must be a finite number > 0 (m); got "
+                             f"{self.discomfort_distance!r}")
+        check_compatible(self.world, self.robot, self.pedestrian, self.sensor, self.scenario)
+
+    # -- construction from keyword overrides ------------------------------------------
+    @classmethod
+    def from_kwargs(cls, config: HRCrossingConfig | None = None, **kwargs) -> HRCrossingConfig:
+        """``config`` (or the defaults) with keyword overrides applied (module docstring)."""
+        base = config if config is not None else cls()
+        if not isinstance(base, cls):
+            raise ValueError(f"config must be an HRCrossingConfig; got {type(base).__name__}")
+        overrides = dict(kwargs.pop("overrides", None) or {})
+        overrides.update(kwargs)
+        if not overrides:
+            return base
+        sections: dict[str, dict] = {}
+        top: dict = {}
+        for key, value in overrides.items():
+            if "." in key:
+                sec, name = key.split(".", 1)
+                _check_field(sec, name)
+                sections.setdefault(sec, {})[name] = value
+            elif key == "scenario" and isinstance(value, str):
+                sections.setdefault("scenario", {})["name"] = value
+            elif key in _SECTIONS:
+                if isinstance(value, dict):
+                    for name in value:
+                        _check_field(key, name)
+                    sections.setdefault(key, {}).update(value)
+                else:
+                    top[key] = value
+            elif key in _SHORTCUTS:
+                sec, name = _SHORTCUTS[key]
+                sections.setdefault(sec, {})[name] = value
+            elif key in _TOP_FIELDS:
+                top[key] = value
+            else:
+                raise ValueError(
+                    f"unknown configuration key {key!r}; use a field of HRCrossingConfig "
+                    f"({sorted(_TOP_FIELDS | set(_SHORTCUTS))}), a section dict "
+                    f"({sorted(_SECTIONS)}) or a dotted name like 'pedestrian.heading_std'"
+                )
+        for sec, values in sections.items():
+            current = top.get(sec, getattr(base, sec))
+            top[sec] = dataclasses.replace(current, **values)
+        return dataclasses.replace(base, **top)
+
+    def to_dict(self) -> dict:
+        """Plain nested dict (for saving the resolved config with a run)."""
+        return dataclasses.asdict(self)
+
+
+_SECTIONS = {
+    "world": WorldConfig,
+    "robot": RobotConfig,
+    "pedestrian": PedestrianConfig,
+    "sensor": SensorConfig,
+    "scenario": ScenarioConfig,
+    "estimator": EstimatorConfig,
+    "risk": RiskConfig,
+    "reward": RewardConfig,
+    "observation": ObservationConfig,
+}
+_TOP_FIELDS = {"action_mode", "discomfort_distance"}
+_SHORTCUTS = {
+    "uncertainty": ("estimator", "uncertainty"),
+    "method_params": ("estimator", "method_params"),
+    "tracker": ("estimator", "tracker"),
+    "observe_crossing": ("observation", "observe_crossing"),
+    "crossing_covariance": ("observation", "crossing_covariance"),
+    "map": ("world", "map"),
+    "substeps": ("world", "substeps"),
+    "behaviour": ("pedestrian", "behaviour"),
+    "heading_std": ("pedestrian", "heading_std"),
+}
+
+
+def _check_field(section: str, name: str) -> None:
+    if section not in _SECTIONS:
+        raise ValueError(f"unknown configuration section {section!r}; allowed: "
+                         f"{sorted(_SECTIONS)}")
+    names = {f.name for f in dataclasses.fields(_SECTIONS[section])}
+    if name not in names:
+        raise ValueError(f"{section} has no field {name!r}; allowed: {sorted(names)}")

@@ -1,0 +1,417 @@
+"""``HRCrossing-v0``: a robot crossing a noisy-heading pedestrian's path, with a risk cost.
+
+Layers used: the world (:mod:`hrnav_env.world`: pymunk bodies, robot kinematics,
+pedestrian behaviour, sensors), the core (:func:`hrnav_env.core.estimate_crossing` and the
+sigma-point Kalman tracker) and the risk model (:mod:`hrnav_env.safety.risk`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..core import fastpath
+from ..core.estimate import estimate_crossing
+from ..core.kalman import AgentTracker
+from ..core.sigma_points import DEFAULT_ALPHA, DEFAULT_BETA, DEFAULT_KAPPA, sigma_weights
+from ..safety.risk import collision_risk
+from ..world.config import SCENARIOS, check_scenario_name
+from ..world.world import World
+from .config import HRCrossingConfig
+from .observation import crossing_features, observation_names
+
+_TWO_PI = 2.0 * math.pi
+
+
+class HRCrossingEnv(gym.Env):
+    """A differential-drive robot must reach its goal across a pedestrian's path.
+
+    The pedestrian walks to its own goal with a noisy (Ornstein-Uhlenbeck) heading. The
+    robot sees it only through a noisy sensor and a sigma-point Kalman tracker. Every step
+    the environment estimates where the two intended straight paths cross and how surely
+    (Palm & Lilienthal 2024: mean and covariance of the crossing by statistical
+    linearization, sigma points, their fuzzy versions or Monte Carlo), exposes that in the
+    observation, and turns it into a collision-risk cost.
+
+    **Action space** ``Box(-1, 1, (2,), float32)``. In the default ``"unicycle"`` mode
+    ``a = (a_v, a_w)`` gives ``v = max_v (a_v + 1) / 2`` in ``[0, max_v]`` (m/s; -1 is a
+    stop, 0 half speed) and ``omega = max_omega a_w`` (rad/s); the wheel-speed and
+    acceleration limits of :class:`hrnav_env.world.config.RobotConfig` then apply. In
+    ``"wheels"`` mode ``a = (a_left, a_right)`` are rim speeds in units of
+    ``max_wheel_speed``. Finite actions outside [-1, 1] are clipped (documented Gymnasium
+    practice for Box actions); NaN or inf raises ``ValueError``.
+
+    **Observation space** ``Box(-1, 1, (n,), float32)`` in the robot's frame, ``n = 20``
+    (full), 16 (``crossing_covariance=False``, the mean-only ablation) or 9
+    (``observe_crossing=False``, naive). Layout: :mod:`hrnav_env.envs.observation`.
+
+    **Reward** the sum of ``info["rewards"]``: ``progress`` (weight x metres gained toward
+    the goal), ``success`` (once), ``collision`` (once), ``time`` (every step), ``risk``
+    (weight x cost; weight 0 by default) and ``wall`` (touching a wall); weights in
+    :class:`hrnav_env.envs.config.RewardConfig`.
+
+    **Cost** ``info["cost"]`` is the collision risk in [0, 1] (the Safety-Gymnasium
+    convention); ``info["costs"]`` has ``risk``, ``collision`` (0/1, from pymunk's contact
+    handler) and ``discomfort`` (0/1: centre distance below ``discomfort_distance``).
+
+    **Episode end** ``terminated`` on reaching the goal (``info["is_success"]``) or on a
+    collision; ``truncated`` by the time limit (``max_episode_steps`` steps of
+    ``world.dt * world.substeps`` = 0.12 s by default).
+
+    **Info** also ``crossing`` (mean, cov, std, rho, valid, s/t for both agents, method),
+    ``collision``, ``pedestrian`` (``true`` and ``estimate``: x, y, heading, speed),
+    ``robot`` (true x, y, heading, speed), ``separation`` and ``min_separation`` (m, gap
+    between the bodies), and after ``reset`` the drawn ``scenario``.
+    """
+
+    # render_fps of the default control period (0.04 s x 3); instances set their own
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 8.333}  # noqa: RUF012
+
+    def __init__(self, config: HRCrossingConfig | None = None, render_mode: str | None = None,
+                 **kwargs: Any):
+        self.config = cfg = HRCrossingConfig.from_kwargs(config, **kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None; got {render_mode!r}")
+        self.render_mode = render_mode
+        self.world = World(cfg.world, cfg.robot, cfg.pedestrian, cfg.sensor, cfg.scenario)
+        self.control_dt = cfg.world.dt * cfg.world.substeps
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt, 3)}
+
+        obs_cfg = cfg.observation
+        self.observation_names = observation_names(obs_cfg.observe_crossing,
+                                                   obs_cfg.crossing_covariance)
+        n = len(self.observation_names)
+        self.observation_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+        est = cfg.estimator
+        self._method = est.uncertainty
+        self._method_params = dict(est.method_params)
+        self._tol = float(self._method_params.get("parallel_tol", fastpath.PARALLEL_TOL))
+        if self._method == "sigma_point" and self._method_params.get("kind", "merwe") == "merwe":
+            self._sigma_weights = {
+                k: _weights(k, self._method_params) for k in range(1, 7)
+            }
+        else:
+            self._sigma_weights = None
+        self._tracker = None
+        if est.tracker == "ukf":
+            self._tracker = AgentTracker(
+                heading_std_meas=max(cfg.sensor.heading_std, 1e-6),
+                position_std_meas=max(cfg.sensor.position_std, 1e-6),
+                heading_walk_std=est.tracker_heading_rate_std,
+                speed_walk_std=est.tracker_speed_rate_std,
+            )
+        r = cfg.robot
+        self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
+        self._radius_sum = r.radius + cfg.pedestrian.radius
+        self._inv_d = 1.0 / obs_cfg.distance_scale
+        self._inv_t = 1.0 / obs_cfg.time_scale
+        self._inv_v = 1.0 / (r.max_v + cfg.pedestrian.speed_range[1])
+        self._renderer = None
+        self._shield_info = None
+        self._trail_r: list = []
+        self._trail_h: list = []
+
+    # -- Gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        scenario = None
+        if options:
+            unknown = set(options) - {"scenario"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
+                                 "['scenario']")
+            scenario = options.get("scenario")
+            if scenario is not None:
+                if scenario not in SCENARIOS:
+                    raise ValueError(f"options['scenario'] must be one of {SCENARIOS}; got "
+                                     f"{scenario!r}")
+                check_scenario_name(scenario, self.config.world, self.config.pedestrian)
+        self.scenario_spec = self.world.reset(self.np_random, scenario)
+        self._steps = 0
+        self._collided = False
+        self._success = False
+        w = self.world
+        self._prev_goal_dist = math.hypot(w.robot_goal[0] - w.robot_x, w.robot_goal[1] - w.robot_y)
+        self._min_sep = w.separation
+        if self._tracker is not None:
+            z = w.measure_pedestrian(self.np_random)
+            # prior: a typical walking speed (the robot does not know this pedestrian's)
+            self._tracker.initialize(z, v0=0.5 * sum(self.config.pedestrian.speed_range))
+        self._trail_r.clear()
+        self._trail_h.clear()
+        self._shield_info = None
+        self._sense()
+        obs = self._observe()
+        info = self._info({"progress": 0.0, "success": 0.0, "collision": 0.0, "time": 0.0,
+                           "risk": 0.0, "wall": 0.0}, 0.0)
+        info["scenario"] = self.scenario_spec
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        a0, a1 = self._action(action)
+        cfg = self.config
+        w = self.world
+        if cfg.action_mode == "unicycle":
+            w.step(cfg.robot.max_v * 0.5 * (a0 + 1.0), cfg.robot.max_omega * a1)
+        else:
+            ms = cfg.robot.max_wheel_speed
+            w.step_wheels(ms * a0, ms * a1)
+        self._steps += 1
+        if self._tracker is not None:
+            self._tracker.step(w.measure_pedestrian(self.np_random), self.control_dt)
+        self._sense()
+
+        goal_dist = math.hypot(w.robot_goal[0] - w.robot_x, w.robot_goal[1] - w.robot_y)
+        collided = w.collided
+        success = goal_dist <= cfg.robot.goal_tolerance and not collided
+        rw = cfg.reward
+        risk = self._risk
+        terms = {
+            "progress": rw.progress * (self._prev_goal_dist - goal_dist),
+            "success": rw.success if success else 0.0,
+            "collision": rw.collision if collided else 0.0,
+            "time": rw.time,
+            "risk": rw.risk * risk,
+            "wall": rw.wall if w.hit_wall else 0.0,
+        }
+        self._prev_goal_dist = goal_dist
+        sep = w.separation
+        if sep < self._min_sep:
+            self._min_sep = sep
+        self._collided = collided
+        self._success = success
+        obs = self._observe()
+        info = self._info(terms, risk)
+        reward = (terms["progress"] + terms["success"] + terms["collision"] + terms["time"]
+                  + terms["risk"] + terms["wall"])
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), bool(success or collided), False, info
+
+    # -- pieces -----------------------------------------------------------------------
+    def _action(self, action) -> tuple[float, float]:
+        if isinstance(action, np.ndarray) and action.shape == (2,):
+            a0, a1 = action.tolist()
+        else:
+            try:
+                a0, a1 = np.asarray(action, dtype=np.float64).reshape(2).tolist()
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be 2 numbers in [-1, 1]; got {action!r}") from None
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action must be finite; got {action!r}")
+        a0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
+        a1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
+        return a0, a1
+
+    def _sense(self) -> None:
+        """Robot odometry, tracked pedestrian, crossing estimate and risk for this step."""
+        w = self.world
+        rng = self.np_random
+        phr, xr, yr = w.robot_estimate(rng)
+        if self._tracker is not None:
+            (phh, xh, yh), ph = self._tracker.heading_position_cov_tuple()
+            vh = self._tracker.state_tuple()[3]
+        else:
+            phh, xh, yh = w.measure_pedestrian(rng)
+            sh, sp = self.config.sensor.heading_std, self.config.sensor.position_std
+            ph = ((sh * sh, 0.0, 0.0), (0.0, sp * sp, 0.0), (0.0, 0.0, sp * sp))
+            vh = w.ped_speed
+        if vh < 0.0:
+            # the tracker may let the speed dip below zero: walking backwards along phi is
+            # walking forwards along phi + pi
+            vh = -vh
+            phh = phh + math.pi if phh <= 0.0 else phh - math.pi
+        self._est_robot = (phr, xr, yr)
+        self._est_ped = (phh, xh, yh, vh)
+        vr = abs(w.robot_v)
+        hv, pv = self._odom_var
+        # 6-input covariance, order (phi_R, phi_H, x_R, y_R, x_H, y_H): independent robot
+        # (odometry) and pedestrian (tracker) blocks
+        C = [
+            [hv, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, ph[0][0], 0.0, 0.0, ph[0][1], ph[0][2]],
+            [0.0, 0.0, pv, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, pv, 0.0, 0.0],
+            [0.0, ph[1][0], 0.0, 0.0, ph[1][1], ph[1][2]],
+            [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
+        ]
+        m = (phr, phh, xr, yr, xh, yh)
+        res = self._estimate(m, C)
+        xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = res
+        if vh < self.config.estimator.min_speed:
+            valid = False
+        self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid)
+        if valid:
+            risk, _, _ = collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, vr, vh,
+                                        self._radius_sum, self.config.risk)
+        else:
+            risk = 0.0
+        self._risk = risk
+        self._v_robot = vr
+
+    def _estimate(self, m, C):
+        method = self._method
+        if method == "linearization":
+            active = [i for i in range(6) if C[i][i] > 0.0]
+            return fastpath.linearize_scalar(m, C, active, self._tol)
+        if method == "sigma_point" and self._sigma_weights is not None:
+            active = [i for i in range(6) if C[i][i] > 0.0]
+            if not active:
+                return fastpath.linearize_scalar(m, C, active, self._tol)
+            scale = max(C[i][i] for i in active)
+            L = fastpath._cholesky_active(C, active, scale)
+            c, w, wc_sum = self._sigma_weights[len(active)]
+            return fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, self._tol)
+        est = estimate_crossing(np.array(m), np.array(C), method, **self._method_params)
+        return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
+                float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),
+                float(est.s_human), float(est.sin_angle), bool(est.valid))
+
+    def predicted_risk(self, v_robot: float) -> float:
+        """Risk of the current crossing estimate if the robot moved at ``v_robot`` (m/s).
+
+        Used by :class:`hrnav_env.safety.SafetyShield` to score candidate speeds; the
+        crossing estimate itself does not depend on the speed.
+        """
+        _, _, pxx, pxy, pyy, s_r, s_h, sin_a, valid = self._crossing
+        if not valid:
+            return 0.0
+        phr = self._est_robot[0]
+        phh, _, _, vh = self._est_ped
+        return collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, abs(v_robot), vh,
+                              self._radius_sum, self.config.risk)[0]
+
+    def _observe(self) -> np.ndarray:
+        w = self.world
+        cfg = self.config
+        phr, xr, yr = self._est_robot
+        phh, xh, yh, vh = self._est_ped
+        c, s = math.cos(phr), math.sin(phr)
+        inv_d = self._inv_d
+        gx, gy = w.robot_goal[0] - xr, w.robot_goal[1] - yr
+        gd = math.hypot(gx, gy)
+        if gd > 1e-9:
+            gc, gs = (c * gx + s * gy) / gd, (-s * gx + c * gy) / gd
+        else:
+            gc, gs = 1.0, 0.0
+        dx, dy = xh - xr, yh - yr
+        v = w.robot_v
+        rvx = vh * math.cos(phh) - v * c
+        rvy = vh * math.sin(phh) - v * s
+        inv_v = self._inv_v
+        vals = [
+            min(gd * inv_d, 1.0), gc, gs,
+            v / cfg.robot.max_v, w.robot_omega / cfg.robot.max_omega,
+            (c * dx + s * dy) * inv_d, (-s * dx + c * dy) * inv_d,
+            (c * rvx + s * rvy) * inv_v, (-s * rvx + c * rvy) * inv_v,
+        ]
+        oc = cfg.observation
+        if oc.observe_crossing:
+            xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
+            vr = max(self._v_robot, cfg.risk.v_min)
+            vhh = max(vh, cfg.risk.v_min)
+            vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, s_r / vr,
+                                      s_h / vhh, self._risk, xr, yr, c, s, inv_d,
+                                      self._inv_t, oc.std_scale, oc.crossing_covariance)
+        obs = np.array(vals, dtype=np.float32)
+        return obs.clip(-1.0, 1.0, out=obs)
+
+    def _info(self, terms: dict, risk: float) -> dict:
+        w = self.world
+        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
+        phh, xh, yh, vh = self._est_ped
+        vr = max(self._v_robot, self.config.risk.v_min)
+        collision = 1.0 if w.collided else 0.0
+        discomfort = 1.0 if w.separation + self._radius_sum < self.config.discomfort_distance \
+            else 0.0
+        return {
+            "cost": risk,
+            "costs": {"risk": risk, "collision": collision, "discomfort": discomfort},
+            "rewards": terms,
+            "is_success": self._success,
+            "collision": bool(w.collided),
+            "crossing": {
+                "mean": (xc, yc), "cov": ((pxx, pxy), (pxy, pyy)), "valid": bool(valid),
+                "s_robot": s_r, "s_human": s_h, "t_robot": s_r / vr,
+                "t_human": s_h / max(vh, self.config.risk.v_min),
+                "method": self._method,
+            },
+            "pedestrian": {
+                "true": (w.ped_x, w.ped_y, w.ped_heading, w.ped_speed),
+                "estimate": (xh, yh, phh, vh),
+            },
+            "robot": (w.robot_x, w.robot_y, w.robot_theta, w.robot_v),
+            "separation": w.separation,
+            "min_separation": self._min_sep,
+        }
+
+    # -- rendering --------------------------------------------------------------------
+    def render_state(self) -> dict:
+        """Plain-float snapshot of what the renderer draws."""
+        w = self.world
+        cfg = self.config
+        xc, yc, pxx, pxy, pyy, _, _, _, valid = self._crossing
+        phh, xh, yh, _ = self._est_ped
+        self._trail_r.append((w.robot_x, w.robot_y))
+        self._trail_h.append((w.ped_x, w.ped_y))
+        del self._trail_r[:-60], self._trail_h[:-60]
+        return {
+            "robot": {"x": w.robot_x, "y": w.robot_y, "theta": w.robot_theta,
+                      "radius": cfg.robot.radius, "v": w.robot_v},
+            "robot_goal": tuple(w.robot_goal),
+            "goal_tolerance": cfg.robot.goal_tolerance,
+            "pedestrian": {"x": w.ped_x, "y": w.ped_y, "heading": w.ped_heading,
+                           "radius": cfg.pedestrian.radius, "speed": w.ped_speed},
+            "pedestrian_goal": tuple(w.ped_goal),
+            "pedestrian_estimate": {"x": xh, "y": yh, "heading": phh},
+            "robot_estimate": {"x": self._est_robot[1], "y": self._est_robot[2],
+                               "theta": self._est_robot[0]},
+            "crossing": {"valid": bool(valid), "mean": (xc, yc),
+                         "cov": ((pxx, pxy), (pxy, pyy))},
+            "risk": self._risk,
+            "shield": self._shield_info,
+            "time": self._steps * self.control_dt,
+            "step": self._steps,
+            "collision": bool(w.collided),
+            "discomfort_radius": cfg.discomfort_distance,
+            "trail_robot": list(self._trail_r),
+            "trail_pedestrian": list(self._trail_h),
+        }
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode="
+                            "'rgb_array' or 'human' to gym.make")
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.render_mode, self.config.world.bounds,
+                                      self.world.floor.walls,
+                                      self.metadata["render_fps"])
+        return self._renderer.render(self.render_state())
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+def _weights(n: int, params: dict):
+    c, wm, wc = sigma_weights(n, "merwe", params.get("alpha", DEFAULT_ALPHA),
+                              params.get("beta", DEFAULT_BETA), params.get("kappa", DEFAULT_KAPPA))
+    return float(c), float(wm[-1]), float(wc.sum())

@@ -1,0 +1,102 @@
+"""Observation layout of ``HRCrossing-v0``: a flat float32 vector in the robot's frame.
+
+Every entry lies in [-1, 1] (the ``Box`` bounds); distances are divided by
+``observation.distance_scale`` (``D``, 15 m), times by ``observation.time_scale`` (``T``,
+10 s), and clipped. "Robot frame": x forward along the robot's (estimated) heading, y to
+its left.
+
+=====  ==============  =====================================================================
+index  name            meaning
+=====  ==============  =====================================================================
+0      goal_dist       distance to the goal / D
+1      goal_cos        cos of the goal bearing in the robot frame
+2      goal_sin        sin of the goal bearing in the robot frame
+3      v               forward speed / max_v
+4      omega           turn rate / max_omega
+5      ped_x           tracked pedestrian position, robot frame, x / D
+6      ped_y           ... y / D
+7      ped_vx          tracked pedestrian velocity relative to the robot, robot frame, x / V
+8      ped_vy          ... y / V  (V = max_v + the pedestrian's top walking speed)
+-----  --------------  ---------------------------------------------------------------------
+                       *crossing features* (``observe_crossing=True``)
+9      cross_x         crossing mean, robot frame, x / D
+10     cross_y         ... y / D
+11     s_robot         robot's signed distance to the crossing along its heading / D
+12     s_human         pedestrian's signed distance to the crossing / D
+13     t_robot         robot's time to the crossing (at max(v, v_min)) / T
+14     t_human         pedestrian's time to the crossing / T
+15     valid           1 if the paths cross ahead of both agents, else 0
+-----  --------------  ---------------------------------------------------------------------
+                       *crossing uncertainty* (also ``crossing_covariance=True``)
+16     std_x           crossing std along the robot's heading, squashed s / (s + S)
+17     std_y           crossing std across the robot's heading, squashed
+18     rho             correlation of the two, robot frame
+19     risk            collision-risk cost of this step (``info["cost"]``), in [0, 1]
+=====  ==============  =====================================================================
+
+No crossing (``valid = 0``: parallel paths, crossing behind an agent, a standing
+pedestrian) has a fixed encoding: ``cross_x = cross_y = 0``, ``s_* = t_* = 1`` (far),
+``std_* = rho = risk = 0``. Nothing is ever NaN or inf.
+"""
+
+from __future__ import annotations
+
+import math
+
+BASE_NAMES = ("goal_dist", "goal_cos", "goal_sin", "v", "omega", "ped_x", "ped_y",
+              "ped_vx", "ped_vy")
+CROSSING_NAMES = ("cross_x", "cross_y", "s_robot", "s_human", "t_robot", "t_human", "valid")
+COVARIANCE_NAMES = ("std_x", "std_y", "rho", "risk")
+
+
+def observation_names(observe_crossing: bool, crossing_covariance: bool) -> tuple[str, ...]:
+    """Names of the observation entries, in order, for the given observation options."""
+    names = BASE_NAMES
+    if observe_crossing:
+        names += CROSSING_NAMES
+        if crossing_covariance:
+            names += COVARIANCE_NAMES
+    return names
+
+
+def _clip(v: float) -> float:
+    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
+
+
+def crossing_features(
+    valid: bool, xc: float, yc: float, pxx: float, pxy: float, pyy: float,
+    s_r: float, s_h: float, t_r: float, t_h: float, risk: float,
+    rx: float, ry: float, c: float, s: float, inv_d: float, inv_t: float, std_scale: float,
+    with_cov: bool,
+) -> list[float]:
+    """Entries 9-19 (module docstring) from the crossing estimate.
+
+    ``(rx, ry)`` is the robot's position and ``(c, s)`` the cosine and sine of its heading
+    (the frame the features are expressed in).
+    """
+    if not valid:
+        out = [0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0]
+        if with_cov:
+            out += [0.0, 0.0, 0.0, 0.0]
+        return out
+    dx, dy = xc - rx, yc - ry
+    out = [
+        _clip((c * dx + s * dy) * inv_d),
+        _clip((-s * dx + c * dy) * inv_d),
+        _clip(s_r * inv_d),
+        _clip(s_h * inv_d),
+        _clip(t_r * inv_t),
+        _clip(t_h * inv_t),
+        1.0,
+    ]
+    if with_cov:
+        # R^T P R with R the robot's heading rotation
+        cc, ss, cs = c * c, s * s, c * s
+        qxx = cc * pxx + 2.0 * cs * pxy + ss * pyy
+        qyy = ss * pxx - 2.0 * cs * pxy + cc * pyy
+        qxy = (cc - ss) * pxy + cs * (pyy - pxx)
+        sx = math.sqrt(qxx) if qxx > 0.0 else 0.0
+        sy = math.sqrt(qyy) if qyy > 0.0 else 0.0
+        rho = qxy / (sx * sy) if sx > 0.0 and sy > 0.0 else 0.0
+        out += [sx / (sx + std_scale), sy / (sy + std_scale), _clip(rho), risk]
+    return out

@@ -1,0 +1,20 @@
+"""Risk and safety: the collision-risk cost, the action shield, cost wrappers."""
+
+from .risk import RiskConfig, collision_risk
+
+
+def __getattr__(name):
+    # the wrappers import gymnasium; the risk model stays importable without it
+    if name == "SafetyShield":
+        from .shield import SafetyShield
+
+        return SafetyShield
+    if name in ("SafetyGymnasiumWrapper", "CostPenaltyReward"):
+        from . import wrappers
+
+        return getattr(wrappers, name)
+    raise AttributeError(f"module 'hrnav_env.safety' has no attribute {name!r}")
+
+
+__all__ = ["CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper", "SafetyShield",
+           "collision_risk"]

@@ -1,0 +1,46 @@
+"""Layer 2, the simulated world: a differential-drive robot and a pedestrian in pymunk.
+
+Imports numpy and pymunk only (no gymnasium, no pygame). The environment builds a
+:class:`World` from the five config dataclasses, calls :meth:`World.reset` with its
+``np_random`` and :meth:`World.step` once per action.
+"""
+
+from .config import (
+    BEHAVIOURS,
+    MAPS,
+    SCENARIOS,
+    PedestrianConfig,
+    RobotConfig,
+    ScenarioConfig,
+    SensorConfig,
+    WorldConfig,
+    check_compatible,
+)
+from .maps import FloorMap
+from .scenarios import (
+    PAPER_HUMAN,
+    PAPER_ROBOT,
+    ScenarioSpec,
+    robot_arrival_time,
+    sample_scenario,
+)
+from .world import World
+
+__all__ = [
+    "BEHAVIOURS",
+    "MAPS",
+    "PAPER_HUMAN",
+    "PAPER_ROBOT",
+    "SCENARIOS",
+    "FloorMap",
+    "PedestrianConfig",
+    "RobotConfig",
+    "ScenarioConfig",
+    "ScenarioSpec",
+    "SensorConfig",
+    "World",
+    "WorldConfig",
+    "check_compatible",
+    "robot_arrival_time",
+    "sample_scenario",
+]
