@@ -115,6 +115,8 @@ def main(argv=None) -> int:
             for method in methods:
                 if method == "monte_carlo" and n > 100:
                     continue  # 1e4 samples per problem: a reference, not a fast path
+                if method.startswith("fuzzy") and n > 10_000:
+                    continue  # ~30 s per call at 1e6: measured up to 1e4
                 params = {"n_samples": 10_000} if method == "monte_carlo" else {}
                 t = median_time(lambda m=mean, c=cov, k=method, p=params:
                                 estimate_crossing(m, c, k, **p), repeats)

@@ -43,7 +43,10 @@ def per_call(fn, n: int) -> float:
 
 def time_env(env, steps: int, resets: int):
     rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (4096, 2)).astype(np.float32)
+    if isinstance(env.action_space, gym.spaces.Discrete):
+        actions = rng.integers(0, env.action_space.n, 4096)
+    else:
+        actions = rng.uniform(-1, 1, (4096, 2)).astype(np.float32)
     env.reset(seed=0)
     state = {"i": 0}
 

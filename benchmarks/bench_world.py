@@ -1,4 +1,4 @@
-"""Timing of the world layer: ``python -m hrnav_env.world.bench``.
+"""Timing of the world layer: ``python benchmarks/bench_world.py``.
 
 Prints the median time (us) of :meth:`World.step` (default substeps, both behaviours),
 :meth:`World.reset`, the sensor calls, and a bare ``space.step(0.04)`` of two free discs
@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pymunk
 
-from .config import PedestrianConfig, WorldConfig
-from .world import World
+from hrnav_env.world.config import PedestrianConfig, WorldConfig
+from hrnav_env.world.world import World
 
 
 def _median_us(fn, n: int = 2000, repeats: int = 7) -> float:
