@@ -113,6 +113,12 @@ class HRCrossingEnv(gym.Env):
         self._inv_d = 1.0 / obs_cfg.distance_scale
         self._inv_t = 1.0 / obs_cfg.time_scale
         self._inv_v = 1.0 / (r.max_v + cfg.pedestrian.speed_range[1])
+        self._unicycle = cfg.action_mode == "unicycle"
+        self._max_v, self._max_omega = r.max_v, r.max_omega
+        self._max_wheel, self._goal_tol = r.max_wheel_speed, r.goal_tolerance
+        self._v_min = cfg.risk.v_min
+        self._discomfort = cfg.discomfort_distance
+        self._min_ped_speed = est.min_speed
         self._renderer = None
         self._shield_info = None
         self._trail_r: list = []
@@ -135,10 +141,10 @@ class HRCrossingEnv(gym.Env):
                 check_scenario_name(scenario, self.config.world, self.config.pedestrian)
         self.scenario_spec = self.world.reset(self.np_random, scenario)
         self._steps = 0
-        self._collided = False
         self._success = False
         w = self.world
-        self._prev_goal_dist = math.hypot(w.robot_goal[0] - w.robot_x, w.robot_goal[1] - w.robot_y)
+        self._goal = w.robot_goal
+        self._prev_goal_dist = math.hypot(self._goal[0] - w.robot_x, self._goal[1] - w.robot_y)
         self._min_sep = w.separation
         if self._tracker is not None:
             z = w.measure_pedestrian(self.np_random)
@@ -158,22 +164,21 @@ class HRCrossingEnv(gym.Env):
 
     def step(self, action):
         a0, a1 = self._action(action)
-        cfg = self.config
         w = self.world
-        if cfg.action_mode == "unicycle":
-            w.step(cfg.robot.max_v * 0.5 * (a0 + 1.0), cfg.robot.max_omega * a1)
+        if self._unicycle:
+            w.step(self._max_v * 0.5 * (a0 + 1.0), self._max_omega * a1)
         else:
-            ms = cfg.robot.max_wheel_speed
-            w.step_wheels(ms * a0, ms * a1)
+            w.step_wheels(self._max_wheel * a0, self._max_wheel * a1)
         self._steps += 1
         if self._tracker is not None:
             self._tracker.step(w.measure_pedestrian(self.np_random), self.control_dt)
         self._sense()
 
-        goal_dist = math.hypot(w.robot_goal[0] - w.robot_x, w.robot_goal[1] - w.robot_y)
+        gx, gy = self._goal
+        goal_dist = math.hypot(gx - w.robot_x, gy - w.robot_y)
         collided = w.collided
-        success = goal_dist <= cfg.robot.goal_tolerance and not collided
-        rw = cfg.reward
+        success = goal_dist <= self._goal_tol and not collided
+        rw = self.config.reward
         risk = self._risk
         terms = {
             "progress": rw.progress * (self._prev_goal_dist - goal_dist),
@@ -184,10 +189,6 @@ class HRCrossingEnv(gym.Env):
             "wall": rw.wall if w.hit_wall else 0.0,
         }
         self._prev_goal_dist = goal_dist
-        sep = w.separation
-        if sep < self._min_sep:
-            self._min_sep = sep
-        self._collided = collided
         self._success = success
         obs = self._observe()
         info = self._info(terms, risk)
@@ -195,7 +196,7 @@ class HRCrossingEnv(gym.Env):
                   + terms["risk"] + terms["wall"])
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), bool(success or collided), False, info
+        return obs, reward, success or collided, False, info
 
     # -- pieces -----------------------------------------------------------------------
     def _action(self, action) -> tuple[float, float]:
@@ -247,7 +248,7 @@ class HRCrossingEnv(gym.Env):
         m = (phr, phh, xr, yr, xh, yh)
         res = self._estimate(m, C)
         xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = res
-        if vh < self.config.estimator.min_speed:
+        if vh < self._min_ped_speed:
             valid = False
         self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid)
         if valid:
@@ -292,12 +293,11 @@ class HRCrossingEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         w = self.world
-        cfg = self.config
         phr, xr, yr = self._est_robot
         phh, xh, yh, vh = self._est_ped
         c, s = math.cos(phr), math.sin(phr)
         inv_d = self._inv_d
-        gx, gy = w.robot_goal[0] - xr, w.robot_goal[1] - yr
+        gx, gy = self._goal[0] - xr, self._goal[1] - yr
         gd = math.hypot(gx, gy)
         if gd > 1e-9:
             gc, gs = (c * gx + s * gy) / gd, (-s * gx + c * gy) / gd
@@ -309,16 +309,16 @@ class HRCrossingEnv(gym.Env):
         rvy = vh * math.sin(phh) - v * s
         inv_v = self._inv_v
         vals = [
-            min(gd * inv_d, 1.0), gc, gs,
-            v / cfg.robot.max_v, w.robot_omega / cfg.robot.max_omega,
+            gd * inv_d, gc, gs, v / self._max_v, w.robot_omega / self._max_omega,
             (c * dx + s * dy) * inv_d, (-s * dx + c * dy) * inv_d,
             (c * rvx + s * rvy) * inv_v, (-s * rvx + c * rvy) * inv_v,
         ]
-        oc = cfg.observation
+        oc = self.config.observation
         if oc.observe_crossing:
             xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
-            vr = max(self._v_robot, cfg.risk.v_min)
-            vhh = max(vh, cfg.risk.v_min)
+            v_min = self._v_min
+            vr = self._v_robot if self._v_robot > v_min else v_min
+            vhh = vh if vh > v_min else v_min
             vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, s_r / vr,
                                       s_h / vhh, self._risk, xr, yr, c, s, inv_d,
                                       self._inv_t, oc.std_scale, oc.crossing_covariance)
@@ -329,20 +329,26 @@ class HRCrossingEnv(gym.Env):
         w = self.world
         xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
         phh, xh, yh, vh = self._est_ped
-        vr = max(self._v_robot, self.config.risk.v_min)
-        collision = 1.0 if w.collided else 0.0
-        discomfort = 1.0 if w.separation + self._radius_sum < self.config.discomfort_distance \
-            else 0.0
+        v_min = self._v_min
+        vr = self._v_robot if self._v_robot > v_min else v_min
+        collided = w.collided
+        sep = w.separation
+        if sep < self._min_sep:
+            self._min_sep = sep
         return {
             "cost": risk,
-            "costs": {"risk": risk, "collision": collision, "discomfort": discomfort},
+            "costs": {
+                "risk": risk,
+                "collision": 1.0 if collided else 0.0,
+                "discomfort": 1.0 if sep + self._radius_sum < self._discomfort else 0.0,
+            },
             "rewards": terms,
             "is_success": self._success,
-            "collision": bool(w.collided),
+            "collision": collided,
             "crossing": {
-                "mean": (xc, yc), "cov": ((pxx, pxy), (pxy, pyy)), "valid": bool(valid),
+                "mean": (xc, yc), "cov": ((pxx, pxy), (pxy, pyy)), "valid": valid,
                 "s_robot": s_r, "s_human": s_h, "t_robot": s_r / vr,
-                "t_human": s_h / max(vh, self.config.risk.v_min),
+                "t_human": s_h / (vh if vh > v_min else v_min),
                 "method": self._method,
             },
             "pedestrian": {
@@ -350,7 +356,7 @@ class HRCrossingEnv(gym.Env):
                 "estimate": (xh, yh, phh, vh),
             },
             "robot": (w.robot_x, w.robot_y, w.robot_theta, w.robot_v),
-            "separation": w.separation,
+            "separation": sep,
             "min_separation": self._min_sep,
         }
 
