@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from ._checks import SYM_RTOL
+from .fastpath import rotated_pair
 
 _PAIRS = [(i, j) for i in range(6) for j in range(i + 1)]  # lower triangle, row-major
 _OFF_I = np.array([i for i, j in _PAIRS if i != j])
@@ -172,16 +173,12 @@ def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
     for q in range(k):
         off = {active[r]: root * L[(r, q)] for r in range(q, k)}
         if 0 in off:
-            cd, sd = np.cos(off[0]), np.sin(off[0])
-            crp, srp = cr * cd - sr * sd, sr * cd + cr * sd
-            crm, srm = cr * cd + sr * sd, sr * cd - cr * sd
+            crp, srp, crm, srm = rotated_pair(cr, sr, np.cos(off[0]), np.sin(off[0]))
         else:
             crp = crm = cr
             srp = srm = sr
         if 1 in off:
-            cd, sd = np.cos(off[1]), np.sin(off[1])
-            chp, shp = ch * cd - sh * sd, sh * cd + ch * sd
-            chm, shm = ch * cd + sh * sd, sh * cd - ch * sd
+            chp, shp, chm, shm = rotated_pair(ch, sh, np.cos(off[1]), np.sin(off[1]))
         else:
             chp = chm = ch
             shp = shm = sh

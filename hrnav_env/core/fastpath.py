@@ -107,6 +107,14 @@ def _cholesky_active(C, active, scale, rtol=1e-10):
     return L
 
 
+def rotated_pair(c, s, cd, sd):
+    """``cos, sin`` of ``phi + d`` and of ``phi - d`` from those of ``phi`` and ``d``.
+
+    Angle-sum formulas; works on floats and on arrays alike.
+    """
+    return c * cd - s * sd, s * cd + c * sd, c * cd + s * sd, s * cd - c * sd
+
+
 def _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol):
     s = cr * sh - sr * ch
     den = s if abs(s) >= tol else (-tol if s < 0.0 else tol)
@@ -178,16 +186,12 @@ def sigma_point_scalar(m, L, active, c_spread, wc_sum, w, tol: float = PARALLEL_
             continue
         dr, dh = off[0], off[1]
         if dr != 0.0:
-            cd, sd = math.cos(dr), math.sin(dr)
-            crp, srp = cr * cd - sr * sd, sr * cd + cr * sd
-            crm, srm = cr * cd + sr * sd, sr * cd - cr * sd
+            crp, srp, crm, srm = rotated_pair(cr, sr, math.cos(dr), math.sin(dr))
         else:
             crp = crm = cr
             srp = srm = sr
         if dh != 0.0:
-            cd, sd = math.cos(dh), math.sin(dh)
-            chp, shp = ch * cd - sh * sd, sh * cd + ch * sd
-            chm, shm = ch * cd + sh * sd, sh * cd - ch * sd
+            chp, shp, chm, shm = rotated_pair(ch, sh, math.cos(dh), math.sin(dh))
         else:
             chp = chm = ch
             shp = shm = sh
