@@ -248,10 +248,11 @@ class HRCrossingEnv(gym.Env):
         m = (phr, phh, xr, yr, xh, yh)
         res = self._estimate(m, C)
         xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = res
-        if vh < self._min_ped_speed:
-            valid = False
-        self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid)
-        if valid:
+        walking = vh >= self._min_ped_speed
+        self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid and walking)
+        # not gated by `valid`: an agent that has just passed the crossing point still
+        # occupies it; the risk model decides (zero once it is `d` past, or parallel)
+        if walking:
             risk, _, _ = collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, vr, vh,
                                         self._radius_sum, self.config.risk)
         else:
@@ -283,11 +284,11 @@ class HRCrossingEnv(gym.Env):
         Used by :class:`hrnav_env.safety.SafetyShield` to score candidate speeds; the
         crossing estimate itself does not depend on the speed.
         """
-        _, _, pxx, pxy, pyy, s_r, s_h, sin_a, valid = self._crossing
-        if not valid:
-            return 0.0
+        _, _, pxx, pxy, pyy, s_r, s_h, sin_a, _ = self._crossing
         phr = self._est_robot[0]
         phh, _, _, vh = self._est_ped
+        if vh < self._min_ped_speed:
+            return 0.0
         return collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, abs(v_robot), vh,
                               self._radius_sum, self.config.risk)[0]
 

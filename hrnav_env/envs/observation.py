@@ -36,7 +36,9 @@ index  name            meaning
 
 No crossing (``valid = 0``: parallel paths, crossing behind an agent, a standing
 pedestrian) has a fixed encoding: ``cross_x = cross_y = 0``, ``s_* = t_* = 1`` (far),
-``std_* = rho = risk = 0``. Nothing is ever NaN or inf.
+``std_* = rho = 0``; ``risk`` is still the step's cost, which stays non-zero while an agent
+that has just passed the crossing point is within the bodies' clearance of it. Nothing is
+ever NaN or inf.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ def crossing_features(
     if not valid:
         out = [0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0]
         if with_cov:
-            out += [0.0, 0.0, 0.0, 0.0]
+            out += [0.0, 0.0, 0.0, risk]
         return out
     dx, dy = xc - rx, yc - ry
     out = [
