@@ -21,10 +21,9 @@ from ..core.sigma_points import DEFAULT_ALPHA, DEFAULT_BETA, DEFAULT_KAPPA, sigm
 from ..safety.risk import collision_risk
 from ..world.config import SCENARIOS, check_scenario_name
 from ..world.world import World
+from . import observation as _observation_module
 from .config import HRCrossingConfig
 from .observation import crossing_features, observation_names
-
-_TWO_PI = 2.0 * math.pi
 
 
 class HRCrossingEnv(gym.Env):
@@ -47,7 +46,8 @@ class HRCrossingEnv(gym.Env):
 
     **Observation space** ``Box(-1, 1, (n,), float32)`` in the robot's frame, ``n = 20``
     (full), 16 (``crossing_covariance=False``, the mean-only ablation) or 9
-    (``observe_crossing=False``, naive). Layout: :mod:`hrnav_env.envs.observation`.
+    (``observe_crossing=False``, naive); the table of entries is at the end of this
+    docstring (from :mod:`hrnav_env.envs.observation`).
 
     **Reward** the sum of ``info["rewards"]``: ``progress`` (weight x metres gained toward
     the goal), ``success`` (once), ``collision`` (once), ``time`` (every step), ``risk``
@@ -416,6 +416,11 @@ class HRCrossingEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+# one table, two places: the observation layout is defined next to the code that builds it
+HRCrossingEnv.__doc__ = (HRCrossingEnv.__doc__ or "") + "\n    **Observation layout**\n\n" + \
+    "\n".join("    " + line for line in (_observation_module.__doc__ or "").splitlines())
 
 
 def _weights(n: int, params: dict):
