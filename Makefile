@@ -1,6 +1,9 @@
 # One-command entry points for a fresh machine (see README.md).
-#   make demo   - create .venv, install hrnav with its extras, run the main job
+#   make run    - create .venv, install hrnav with its extras, run the main job (train.py:
+#                 PPO naive + risk-aware, then the evaluation report; ~10 min on 2 cores)
 #   make test   - create .venv, install hrnav with its extras, run ruff and the test suite
+#   make demo   - the paper's scenario by every estimation method (seconds)
+#   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
 # The CPU build of torch is installed before anything else so that the `train`
 # extra never resolves a multi-GB CUDA wheel. Override TORCH_SPEC / PIP_TORCH_ARGS
@@ -12,7 +15,7 @@ PIP_TORCH_ARGS ?=
 BIN         := $(VENV)/bin
 STAMP       := $(VENV)/.hrnav-installed
 
-.PHONY: demo test lint bench clean
+.PHONY: run demo eval test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +24,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[train,render,dev]"
 	touch $(STAMP)
 
+run: $(STAMP)
+	$(BIN)/python train.py $(ARGS)
+
 demo: $(STAMP)
 	$(BIN)/python -m hrnav_env.demo
+
+eval: $(STAMP)
+	$(BIN)/python -m agents.evaluate --models agents/pretrained --episodes 500 --out runs/eval
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -34,6 +43,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
+	$(BIN)/python benchmarks/bench_env.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,75 @@
+# PPO hyperparameters for HRCrossing-v0, keyed by training variant (rl-baselines3-zoo style).
+#
+# Variants
+#   naive       the naive observation (goal, own motion, tracked pedestrian; 9 entries:
+#               env_kwargs observe_crossing: false) and the pure task reward.
+#   risk_aware  the full observation (crossing mean + covariance + risk; 20 entries) and a
+#               fixed risk penalty: reward - cost_lambda * info["cost"] (CostPenaltyReward).
+#   lagrangian  the full observation and an adaptive penalty (PPO-Lagrangian,
+#               agents/lagrangian.py): the multiplier follows the episode cost to cost_budget.
+#
+# Keys of a variant
+#   env_kwargs      gym.make("HRCrossing-v0", **env_kwargs) overrides (train.py --env adds more)
+#   n_envs          parallel training envs; vec_env: dummy (one process) or subproc
+#   n_timesteps     default training budget (env steps over all envs)
+#   checkpoint_freq save a checkpoint every this many env steps (all envs together)
+#   policy, policy_kwargs and the PPO arguments: passed to stable_baselines3.PPO as they are
+#
+# The default budgets are sized so that `python train.py` (naive + risk_aware, then the
+# 500-episode evaluation) takes about 10 minutes on a 2-core CPU (~4-5k env steps/s per
+# PPO run with torch on one thread; the env alone steps at ~15k/s).
+
+# shared PPO settings (YAML anchor; merged into each variant below)
+_ppo: &ppo
+  n_envs: 8
+  vec_env: dummy
+  n_timesteps: 1000000
+  checkpoint_freq: 100000
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [64, 64]
+  learning_rate: 3.0e-4
+  n_steps: 256          # per env: a rollout is n_envs * n_steps = 2048 steps
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+
+naive:
+  <<: *ppo
+  env_kwargs:
+    observe_crossing: false
+
+risk_aware:
+  <<: *ppo
+  env_kwargs: {}
+  # Fixed weight of the risk penalty: the training reward is r - cost_lambda * cost with
+  # cost = info["cost"], the per-step collision risk in [0, 1]. A step at risk 1 then costs
+  # as much as cost_lambda metres of progress; a collision costs 10 (reward.collision) and a
+  # typical conflict accumulates a risk of 5-15 over its steps, so 1.0 makes the agent yield
+  # to a likely conflict without making it afraid of every pedestrian.
+  cost_lambda: 1.0
+
+lagrangian:
+  <<: *ppo
+  env_kwargs: {}
+  # Target mean episode cost (sum over an episode of the per-step risk in [0, 1]) of the
+  # training episodes. For scale: the naive PPO accumulates ~8-11 per episode, GoToGoal
+  # ~17, the fixed penalty cost_lambda = 1.0 ~0.2-0.3. Deterministic evaluation runs come
+  # out somewhat above the (stochastic) training episodes, hence a budget a little below
+  # what one would accept at evaluation.
+  cost_budget: 0.3
+  lambda_init: 1.0       # start at the risk_aware weight; the dual ascent then adapts it
+  lambda_lr: 0.05        # multiplier change per unit of episode-cost excess, per rollout
+  lambda_max: 10.0
+
+# Evaluation after training (train.py)
+evaluation:
+  n_episodes: 500
+  shield_threshold: 0.2    # the shielded naive PPO: SafetyShield(threshold=0.2)
+  n_trajectories: 3
+  reference: naive
