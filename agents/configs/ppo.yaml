@@ -58,13 +58,16 @@ lagrangian:
   <<: *ppo
   env_kwargs: {}
   # Target mean episode cost (sum over an episode of the per-step risk in [0, 1]) of the
-  # training episodes. For scale: the naive PPO accumulates ~8-11 per episode, GoToGoal
-  # ~17, the fixed penalty cost_lambda = 1.0 ~0.2-0.3. Deterministic evaluation runs come
-  # out somewhat above the (stochastic) training episodes, hence a budget a little below
-  # what one would accept at evaluation.
+  # training episodes. For scale (500 evaluation episodes): GoToGoal 18.8, the naive PPO
+  # 4.9-11.9 (2M / 600k steps), risk_aware (cost_lambda 1.0) 0.14. The final policy is
+  # evaluated deterministically on other seeds, which can land a little above the
+  # training average (the multiplier oscillates around the budget).
   cost_budget: 0.3
   lambda_init: 1.0       # start at the risk_aware weight; the dual ascent then adapts it
-  lambda_lr: 0.05        # multiplier change per unit of episode-cost excess, per rollout
+  # multiplier change per unit of episode-cost excess, per rollout (~20 episodes). 0.05
+  # overshot early (lambda ~3.6) and then oscillated around the budget; the final policy
+  # sat at a low point (eval cost 0.39 > 0.3). 0.02 settles smoothly (eval cost 0.28).
+  lambda_lr: 0.02
   lambda_max: 10.0
 
 # Evaluation after training (train.py)
