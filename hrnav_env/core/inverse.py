@@ -347,6 +347,17 @@ def _ut_cov(x: np.ndarray, var: np.ndarray, pos_cov, tol: float, ut: dict) -> np
 # ------------------------------------------------------------------ linearization inverse
 
 
+def _heading_setup(x, output_std, parallel_tol, degenerate_tol):
+    """Validated target stds, the crossing, the 2x2 heading Jacobian and singularity codes."""
+    t = _check_output_std(output_std)
+    x, t, _ = _prepare(x, t, "output_std", 1)
+    tol = _check_tol(parallel_tol)
+    degenerate_tol = _check_rel_tol(degenerate_tol, "degenerate_tol")
+    crossing, jac = _heading_jacobian(x, tol)
+    jh = jac[..., :2]
+    return t, crossing, jh, _singular_codes(jh, crossing.sin_angle, tol, degenerate_tol)
+
+
 def linearization_inverse(x, output_std, *, parallel_tol: float = PARALLEL_TOL,
                           degenerate_tol: float = DEGENERATE_TOL) -> HeadingInverse:
     """Uncorrelated heading stds whose linearized crossing stds equal ``output_std`` (eq 27-28).
@@ -377,14 +388,8 @@ def linearization_inverse(x, output_std, *, parallel_tol: float = PARALLEL_TOL,
         output variances (the other heading's std is then 0) and ``rho`` its correlation;
         for parallel or degenerate geometry (code 1 / 2) ``input_std = 0``, ``rho = 0``.
     """
-    t = _check_output_std(output_std)
-    x, t, _ = _prepare(x, t, "output_std", 1)
-    tol = _check_tol(parallel_tol)
-    degenerate_tol = _check_rel_tol(degenerate_tol, "degenerate_tol")
-    crossing, jac = _heading_jacobian(x, tol)
-    jh = jac[..., :2]
+    t, crossing, jh, code = _heading_setup(x, output_std, parallel_tol, degenerate_tol)
     a, b, c, d = jh[..., 0, 0], jh[..., 0, 1], jh[..., 1, 0], jh[..., 1, 1]
-    code = _singular_codes(jh, crossing.sin_angle, tol, degenerate_tol)
     solvable = code == OK
     t2 = t * t
     det = np.where(solvable, (a * d - b * c) * (a * d + b * c), 1.0)
@@ -420,14 +425,8 @@ def linearization_inverse_eq28(x, output_std, *, parallel_tol: float = PARALLEL_
     parallel / degenerate geometry (the denominator ``J~11 J~22 + J~12 J~21`` is 0).
     Parameters as in :func:`linearization_inverse`.
     """
-    t = _check_output_std(output_std)
-    x, t, _ = _prepare(x, t, "output_std", 1)
-    tol = _check_tol(parallel_tol)
-    degenerate_tol = _check_rel_tol(degenerate_tol, "degenerate_tol")
-    crossing, jac = _heading_jacobian(x, tol)
-    jh = jac[..., :2]
+    t, crossing, jh, code = _heading_setup(x, output_std, parallel_tol, degenerate_tol)
     j11, j12, j21, j22 = jh[..., 0, 0], jh[..., 0, 1], jh[..., 1, 0], jh[..., 1, 1]
-    code = _singular_codes(jh, crossing.sin_angle, tol, degenerate_tol)
     s1, s2 = t[..., 0], t[..., 1]
     den = np.where(code == OK, j11 * j22 + j12 * j21, 1.0)
     rho = (j11 * j12 / s1**2 + j21 * j22 / s2**2) * s1 * s2 / den
