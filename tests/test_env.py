@@ -243,3 +243,20 @@ def test_render_rgb_array_and_video(tmp_path):
     venv.close()
     videos = list((tmp_path / "v").glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 0
+
+
+def test_structured_cholesky_equals_the_general_factor():
+    from hrnav_env.core import fastpath
+    from hrnav_env.envs.hr_crossing import _block_cholesky
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        a = rng.normal(size=(3, 3)) * 0.1
+        ph = a @ a.T + 1e-4 * np.eye(3)
+        hv, pv = rng.uniform(1e-5, 1e-2, 2)
+        cov = np.zeros((6, 6))
+        cov[0, 0], cov[2, 2], cov[3, 3] = hv, pv, pv
+        cov[np.ix_([1, 4, 5], [1, 4, 5])] = ph
+        rows = cov.tolist()
+        general = fastpath._cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
+        np.testing.assert_allclose(_block_cholesky(rows), general, rtol=1e-12, atol=1e-15)

@@ -266,6 +266,10 @@ class HRCrossingEnv(gym.Env):
             active = [i for i in range(6) if C[i][i] > 0.0]
             return fastpath.linearize_scalar(m, C, active, self._tol)
         if method == "sigma_point" and self._sigma_weights is not None:
+            L = _block_cholesky(C)
+            if L is not None:
+                c, w, wc_sum = self._sigma_weights[6]
+                return fastpath.sigma_point_scalar(m, L, _ALL6, c, wc_sum, w, self._tol)
             active = [i for i in range(6) if C[i][i] > 0.0]
             if not active:
                 return fastpath.linearize_scalar(m, C, active, self._tol)
@@ -421,6 +425,45 @@ class HRCrossingEnv(gym.Env):
 # one table, two places: the observation layout is defined next to the code that builds it
 HRCrossingEnv.__doc__ = (HRCrossingEnv.__doc__ or "") + "\n    **Observation layout**\n\n" + \
     "\n".join("    " + line for line in (_observation_module.__doc__ or "").splitlines())
+
+
+_ALL6 = [0, 1, 2, 3, 4, 5]
+
+
+def _block_cholesky(C):
+    """Cholesky factor of the environment's 6-input covariance, or None.
+
+    The covariance built in :meth:`HRCrossingEnv._sense` is block-structured: independent
+    diagonal robot variances at (phi_R, x_R, y_R) = indices (0, 2, 3) and the tracker's
+    3x3 block at (phi_H, x_H, y_H) = (1, 4, 5). Its lower Cholesky factor in the paper's
+    order then has no fill-in across the blocks, which this writes out directly. Returns
+    None (use the general factorisation) unless every pivot is clearly positive.
+    """
+    hv, ph00, pv = C[0][0], C[1][1], C[2][2]
+    ph10, ph11 = C[4][1], C[4][4]
+    ph20, ph21, ph22 = C[5][1], C[5][4], C[5][5]
+    if hv <= 0.0 or ph00 <= 0.0 or pv <= 0.0 or C[3][3] != pv:
+        return None
+    l11 = math.sqrt(ph00)
+    l41 = ph10 / l11
+    l51 = ph20 / l11
+    a = ph11 - l41 * l41
+    if a <= 1e-12 * ph11:
+        return None
+    l44 = math.sqrt(a)
+    l54 = (ph21 - l51 * l41) / l44
+    b = ph22 - l51 * l51 - l54 * l54
+    if b <= 1e-12 * ph22:
+        return None
+    r = math.sqrt(pv)
+    return [
+        [math.sqrt(hv), 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, l11, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, r, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, r, 0.0, 0.0],
+        [0.0, l41, 0.0, 0.0, l44, 0.0],
+        [0.0, l51, 0.0, 0.0, l54, math.sqrt(b)],
+    ]
 
 
 def _weights(n: int, params: dict):
