@@ -58,24 +58,23 @@ def error(msg: str) -> int:
 # ======================================================================================
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0; got {v}")
-    return v
+def _int_at_least(lo: int):
+    """argparse type: an integer >= ``lo``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}; got {v}")
+        return v
+
+    return parse
 
 
-def _pos_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1; got {v}")
-    return v
+_nonneg_int = _int_at_least(0)
+_pos_int = _int_at_least(1)
 
 
 def _env_override(text: str) -> tuple[str, object]:
@@ -214,13 +213,9 @@ def read_run_config(run_dir: Path) -> dict:
     path = run_dir / "config.json"
     if not path.exists():
         raise ValueError(f"{run_dir} holds no run (no config.json); nothing to resume")
-    try:
-        cfg = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"corrupt run config {path}: {exc}") from exc
-    if not isinstance(cfg, dict) or "ppo" not in cfg:
-        raise ValueError(f"corrupt run config {path}: no 'ppo' section")
-    return cfg
+    from agents.ppo import read_json_record
+
+    return read_json_record(path, "run config", "ppo")
 
 
 def env_overrides(args) -> dict:

@@ -323,18 +323,24 @@ def _write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
+def read_json_record(path: Path, what: str, key: str,
+                     error: type[Exception] = ValueError) -> dict:
+    """The JSON object in ``path``; raises ``error`` naming ``what`` if unreadable or no ``key``."""
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise error(f"corrupt {what} {path}: {exc}") from exc
+    if not isinstance(record, dict) or key not in record:
+        raise error(f"corrupt {what} {path}: no {key!r}")
+    return record
+
+
 def read_state(variant_dir: Path) -> dict | None:
     """The variant's ``state.json`` (None if absent); a corrupt file raises TrainingError."""
     path = Path(variant_dir) / "state.json"
     if not path.exists():
         return None
-    try:
-        state = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise TrainingError(f"corrupt state file {path}: {exc}") from exc
-    if not isinstance(state, dict) or "num_timesteps" not in state:
-        raise TrainingError(f"corrupt state file {path}: no num_timesteps")
-    return state
+    return read_json_record(path, "state file", "num_timesteps", TrainingError)
 
 
 def _checkpoints(variant_dir: Path) -> list[tuple[int, Path]]:
