@@ -36,6 +36,8 @@ from pathlib import Path
 
 import yaml
 
+from hrnav_env.cli import int_at_least
+
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 UNCERTAINTIES = ("linearization", "sigma_point", "fuzzy_linearization", "fuzzy_sigma_point")
@@ -58,23 +60,8 @@ def error(msg: str) -> int:
 # ======================================================================================
 
 
-def _int_at_least(lo: int):
-    """argparse type: an integer >= ``lo``."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be >= {lo}; got {v}")
-        return v
-
-    return parse
-
-
-_nonneg_int = _int_at_least(0)
-_pos_int = _int_at_least(1)
+_nonneg_int = int_at_least(0)
+_pos_int = int_at_least(1)
 
 
 def _env_override(text: str) -> tuple[str, object]:
