@@ -3,6 +3,8 @@
 #                 PPO naive + risk-aware, then the evaluation report; ~10 min on 2 cores)
 #   make test   - create .venv, install hrnav with its extras, run ruff and the test suite
 #   make demo   - the paper's scenario by every estimation method (seconds)
+#   make paper  - regenerate the paper's Tables 1-3 and Figures 8-14 into docs/paper
+#                 (report.md beside the paper's numbers; about a minute)
 #   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
 # The CPU build of torch is installed before anything else so that the `train`
@@ -15,13 +17,13 @@ PIP_TORCH_ARGS ?=
 BIN         := $(VENV)/bin
 STAMP       := $(VENV)/.hrnav-installed
 
-.PHONY: run demo eval test lint bench clean
+.PHONY: run demo paper eval test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(PIP_TORCH_ARGS) "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[train,render,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[train,render,paper,dev]"
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -29,6 +31,10 @@ run: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/python -m hrnav_env.demo
+
+paper: $(STAMP)
+	$(BIN)/python -m hrnav_env.paper --out docs/paper --json > /dev/null
+	@echo "wrote docs/paper/report.md"
 
 eval: $(STAMP)
 	$(BIN)/python -m agents.evaluate --models agents/pretrained --episodes 500 --out runs/eval
