@@ -6,13 +6,17 @@ import sys
 BLOCKED = ("gymnasium", "pymunk", "pygame", "torch", "stable_baselines3", "scipy",
            "matplotlib", "filterpy")
 
-CORE_ONLY = f"""
+# makes every BLOCKED package unimportable in a fresh interpreter
+BLOCK_PRELUDE = f"""
 import importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         if name.split(".")[0] in {BLOCKED!r}:
             raise ImportError("blocked: " + name)
 sys.meta_path.insert(0, Block())
+"""
+
+CORE_ONLY = BLOCK_PRELUDE + """
 import pkgutil, hrnav_env.core
 for m in pkgutil.iter_modules(hrnav_env.core.__path__):
     importlib.import_module("hrnav_env.core." + m.name)
@@ -39,13 +43,7 @@ def test_hrnav_env_import_is_cheap():
     assert set(filter(None, out.stdout.strip().split(","))) <= {"gymnasium"}
 
 
-PAPER_TABLES_ONLY = f"""
-import importlib.abc, sys
-class Block(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path, target=None):
-        if name.split(".")[0] in {BLOCKED!r}:
-            raise ImportError("blocked: " + name)
-sys.meta_path.insert(0, Block())
+PAPER_TABLES_ONLY = BLOCK_PRELUDE + """
 from hrnav_env.paper.report import build_report, to_markdown
 from hrnav_env.paper.tables import ReproductionConfig
 rep = build_report(ReproductionConfig(samples=200, filter_runs=10), figures=False)

@@ -218,12 +218,7 @@ def _sigma_input_figure(Figure, heading_mean, heading_cov, points, cloud, title)
     ax.scatter(points[:, 0], points[:, 1], s=60, color=_CROSS_COLOUR, edgecolor="black",
                zorder=3, label="sigma points")
     _label_points(ax, points, "s", heading_mean)
-    ax.set_xlabel(r"$\varphi_R$ (rad)")
-    ax.set_ylabel(r"$\varphi_H$ (rad)")
-    ax.set_title(title, fontsize=11)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
-    ax.grid(alpha=0.3)
+    _finish_plane(ax, r"$\varphi_R$ (rad)", r"$\varphi_H$ (rad)", title)
     return fig
 
 
@@ -255,13 +250,18 @@ def _sigma_output_figure(Figure, images, ut_mean, ut_cov, cloud_out, title):
     ax.scatter(images[:, 0], images[:, 1], s=60, color=_CROSS_COLOUR, edgecolor="black",
                zorder=3, label="sigma-point images")
     _label_points(ax, images, "S", images[0])
-    ax.set_xlabel(r"$x_c$ (m)")
-    ax.set_ylabel(r"$y_c$ (m)")
+    _finish_plane(ax, r"$x_c$ (m)", r"$y_c$ (m)", title)
+    return fig
+
+
+def _finish_plane(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """Labels, equal aspect, legend and grid shared by the two sigma-point figures."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=11)
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     ax.grid(alpha=0.3)
-    return fig
 
 
 def _side_offsets(pos: np.ndarray, ahead: np.ndarray, other: np.ndarray, size: float):
