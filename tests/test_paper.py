@@ -18,6 +18,7 @@ from hrnav_env.paper.report import FLAG_THRESHOLD, build_report, main, to_markdo
 from hrnav_env.paper.scenario import MovingScenario, input_cov
 from hrnav_env.paper.tables import (
     ReproductionConfig,
+    convergence_study,
     draw_inputs,
     literal_eq42,
     measure,
@@ -254,3 +255,18 @@ def test_flagged_differences_have_reasons(report):
     md = to_markdown(report, figures=False)
     n_flag = sum(c.flagged for c in report.comparisons)
     assert f"{n_flag} of the {len(report.comparisons)} compared numbers" in md
+
+
+def test_convergence_study_separates_light_and_heavy_tails():
+    rows = {r["heading_std"]: r for r in convergence_study(ReproductionConfig(samples=20000))}
+    for std in (0.02, 0.05):
+        r = rows[std]
+        assert r["parallel_margin"] > 10 and r["estimator"] == "sample"
+        # light tails: plain and robust agree and match the linearization at the largest n
+        assert r["sample_std_xc"][-1] == pytest.approx(r["robust_std_xc"][-1], rel=0.03)
+        assert r["sample_std_xc"][-1] == pytest.approx(r["linearization_std_xc"], rel=0.03)
+    heavy = rows[0.3]
+    assert heavy["parallel_margin"] < 5 and heavy["estimator"] == "robust"
+    # heavy tails: the sample std is dominated by near-parallel draws, the robust one is not
+    assert heavy["sample_std_xc"][-1] > 2 * heavy["robust_std_xc"][-1]
+    assert heavy["robust_std_xc"][-1] == pytest.approx(heavy["linearization_std_xc"], rel=0.15)

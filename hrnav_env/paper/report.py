@@ -34,6 +34,7 @@ from .tables import (
     Table1Column,
     Table2,
     Table3,
+    convergence_study,
     relative_error,
     table1,
     table2,
@@ -90,6 +91,7 @@ class Report:
     comparisons: list[Comparison]
     checks: list[tuple[str, bool, str]]
     runtime_s: float
+    convergence: list[dict]
 
     def to_dict(self) -> dict:
         return dict(
@@ -104,6 +106,7 @@ class Report:
             figures=[dict(number=f.number, name=f.name, file=f.path.name, caption=f.caption,
                           width_px=f.width_px, height_px=f.height_px) for f in self.figures],
             comparisons=[c.to_dict() for c in self.comparisons],
+            convergence=self.convergence,
             deviations=[dict(title=t, text=x) for t, x in DEVIATIONS],
         )
 
@@ -401,8 +404,9 @@ def build_report(config: ReproductionConfig | None = None, out_dir=None, *,
                             samples=min(config.samples, 2000),
                             heading_std=config.heading_std)
     comparisons = _compare_table1(t1) + _compare_table2(t2) + _compare_table3(t3)
+    conv = convergence_study(config)
     return Report(config, t1, t2, t3, figs, comparisons, _checks(t1, t2, t3),
-                  time.perf_counter() - t0)
+                  time.perf_counter() - t0, conv)
 
 
 # ----------------------------------------------------------------------------- markdown
@@ -587,6 +591,27 @@ def _md_table3(rep: Report) -> str:
             "spread over the runs of the crossing at the posterior means:\n\n" + tracked)
 
 
+def _md_convergence(rep: Report) -> str:
+    sizes = rep.convergence[0]["sizes"]
+    rows = [[f"{r['heading_std']:g}", f"{r['parallel_margin']:.1f}",
+             f"{r['linearization_std_xc']:.3f}",
+             *[f"{a:.3f} / {b:.3f}" for a, b in zip(r["sample_std_xc"], r["robust_std_xc"],
+                                                    strict=True)],
+             r["estimator"]] for r in rep.convergence]
+    return (
+        "The crossing is a ratio with sin(φ_H − φ_R) in the denominator, so with Gaussian "
+        "headings its variance does not exist in theory; in practice the sample std "
+        "converges only while near-parallel draws are practically impossible, i.e. while "
+        "the *parallel margin* (distance of the mean heading difference from parallel, in "
+        "its standard deviations) is large. σ_xc (m) of the first n draws, plain sample std "
+        "/ robust 1.4826·MAD, and the estimator the tables use:\n\n"
+        + _table(["heading std (rad)", "parallel margin", "stat. lin. σ_xc",
+                  *[f"n = {n:,}" for n in sizes], "tables use"], rows)
+        + "\n\nAt the paper's 0.02 and 0.05 rad both estimates agree and settle; at 0.3 rad "
+        "the sample std keeps growing with n while the robust one settles, so below a "
+        "margin of 5 the tables report the robust estimates and say so.")
+
+
 def to_markdown(rep: Report, *, figures: bool = True) -> str:
     cfg = rep.config
     env = _environment()
@@ -635,6 +660,10 @@ def to_markdown(rep: Report, *, figures: bool = True) -> str:
         "covariances as [P11, P12; P22] (m²).",
         "",
         _md_table3(rep),
+        "",
+        "## Monte-Carlo convergence and heavy tails",
+        "",
+        _md_convergence(rep),
     ]
     if figures and rep.figures:
         parts += ["", "## Figures 8–14", ""]

@@ -227,6 +227,44 @@ def relative_error(ours: float, paper: float) -> float:
     return (ours - paper) / abs(paper) if paper != 0 else math.inf
 
 
+# ----------------------------------------------------------------------------- convergence
+
+#: Heading stds (rad) of :func:`convergence_study`: the paper's two and two with heavy tails.
+CONVERGENCE_STDS = (0.02, 0.05, 0.15, 0.3)
+
+
+def convergence_study(config: ReproductionConfig | None = None) -> list[dict]:
+    """Does the Monte-Carlo "measured" std converge? Plain vs robust std of ``x_c`` by sample size.
+
+    At the static scenario, for each heading std in :data:`CONVERGENCE_STDS`: the parallel
+    margin, the linearized std (eq 13), and the plain sample std and the robust (MAD) std
+    of the first ``N/100``, ``N/10`` and ``N`` draws (``N = samples``, at least 100 each),
+    plus which estimator :func:`measure` uses. With a large margin both settle on the same
+    value; below :data:`MIN_PARALLEL_MARGIN` the plain std keeps growing with ``N`` (the
+    variance does not exist) while the robust one settles.
+    """
+    config = ReproductionConfig() if config is None else config
+    n_all = config.samples
+    sizes = sorted({max(100, n_all // 100), max(100, n_all // 10), n_all})
+    out = []
+    for std in CONVERGENCE_STDS:
+        cov = input_cov(std)
+        pts = crossing_point(draw_inputs(PAPER_INPUT, cov, n_all, config.seed)).point
+        margin = float(parallel_margin(PAPER_INPUT, cov))
+        plain, robust = [], []
+        for n in sizes:
+            _, c, _, _ = sample_moments(pts[:n])
+            _, rs, _, _, _ = robust_moments(pts[:n])
+            plain.append(float(np.sqrt(c[0, 0])))
+            robust.append(float(rs[0]))
+        out.append(dict(heading_std=std, parallel_margin=margin,
+                        linearization_std_xc=float(estimate(PAPER_INPUT, cov,
+                                                            "linearization").std[0]),
+                        sizes=sizes, sample_std_xc=plain, robust_std_xc=robust,
+                        estimator=measure(pts[:100], margin=margin).estimator))
+    return out
+
+
 # ----------------------------------------------------------------------------- Table 1
 
 
