@@ -31,7 +31,7 @@ from hrnav_env.core import (
     estimate_crossing,
     fastpath,
 )
-from hrnav_env.core.estimate import _scalar_weights
+from hrnav_env.core.sigma_points import point_weights
 
 PAPER = np.array([1.78, 3.69, 2.0, 0.0, 4.0, 10.0])
 
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         mean, cov = problems(1, n_inputs, rng)
         m = tuple(mean.tolist())
         C, L, active = fastpath.check_cov_scalar(cov.tolist())
-        c, w, wc_sum = _scalar_weights(len(active), "merwe", 1e-3, 2.0, 0.0)
+        c, w, wc_sum = point_weights(len(active), "merwe", 1e-3, 2.0, 0.0)
         fast = (
             ("fastpath.linearize", lambda m=m, C=C, a=active: fastpath.linearize_scalar(m, C, a)),
             ("fastpath.sigma_point", lambda m=m, L=L, a=active, c=c, s=wc_sum, w=w:

@@ -10,15 +10,8 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 from .core import METHODS, estimate_crossing
-
-PAPER_MEAN = np.array([1.78, 3.69, 2.0, 0.0, 4.0, 10.0])
-
-
-def scenario_cov(heading_std: float, position_std: float) -> np.ndarray:
-    return np.diag([heading_std**2] * 2 + [position_std**2] * 4)
+from .paper.scenario import PAPER_INPUT, input_cov
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,10 +27,10 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     for n_in, pos_std in ((2, 0.0), (6, args.position_std)):
-        cov = scenario_cov(args.heading_std, pos_std)
+        cov = input_cov(args.heading_std, pos_std)
         for method in METHODS:
             t0 = time.perf_counter()
-            est = estimate_crossing(PAPER_MEAN, cov, method)
+            est = estimate_crossing(PAPER_INPUT, cov, method)
             dt = time.perf_counter() - t0
             print(f"{n_in:>6}  {method:<20} {est.mean[0]:7.3f} {est.mean[1]:7.3f} "
                   f"{est.std[0]:7.3f} {est.std[1]:7.3f} {float(est.rho):6.3f} "

@@ -7,10 +7,15 @@ of surfacing later as a NaN.
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
 #: Relative tolerance for symmetry and positive semi-definiteness checks.
 SYM_RTOL = 1e-9
+#: Pivots below ``PSD_RTOL * max(diag)`` count as zero in the semi-definite Cholesky factors.
+PSD_RTOL = 1e-10
 
 
 def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
@@ -59,7 +64,7 @@ def as_covariance(value, name: str, n: int, batch_shape: tuple[int, ...] | None 
     return cov, chol
 
 
-def psd_cholesky(cov: np.ndarray, rtol: float = 1e-10):
+def psd_cholesky(cov: np.ndarray, rtol: float = PSD_RTOL):
     """Lower Cholesky factor of a batch of symmetric PSD matrices, tolerating zero pivots.
 
     ``L @ L.T == cov`` for PSD input, including singular matrices such as a covariance
@@ -95,9 +100,37 @@ def check_choice(value: str, name: str, allowed) -> str:
     return value
 
 
+def check_int(value, name: str, minimum: int) -> int:
+    """``value`` as an ``int >= minimum`` (bools and non-integers rejected)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def _as_real(value) -> float:
+    """``float(value)`` for a real number (or 0-d array); NaN for anything else, bools too."""
+    if isinstance(value, bool) or not (
+        isinstance(value, numbers.Real) or (isinstance(value, np.ndarray) and value.ndim == 0)
+    ):
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
-    v = float(value)
-    if not np.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
+    """``value`` as a finite float ``> 0`` (``>= 0`` with ``allow_zero``)."""
+    v = _as_real(value)
+    if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"{name} must be a finite number {bound}; got {value!r}")
+    return v
+
+
+def check_open_unit(value, name: str) -> float:
+    """``value`` as a float in the open interval (0, 1) (tolerances)."""
+    v = _as_real(value)
+    if not (math.isfinite(v) and 0.0 < v < 1.0):
+        raise ValueError(f"{name} must be in (0, 1); got {value!r}")
     return v

@@ -21,8 +21,9 @@ import math
 
 import numpy as np
 
-from ._checks import SYM_RTOL
+from ._checks import PSD_RTOL, SYM_RTOL
 from .fastpath import rotated_pair
+from .geometry import _safe_denominator
 
 _PAIRS = [(i, j) for i in range(6) for j in range(i + 1)]  # lower triangle, row-major
 _OFF_I = np.array([i for i, j in _PAIRS if i != j])
@@ -75,7 +76,7 @@ def validate(mean: np.ndarray, cov: np.ndarray):
     return m, s, mask.T, scale
 
 
-def cholesky(s: dict, active: list[int], scale: np.ndarray, rtol: float = 1e-10) -> dict:
+def cholesky(s: dict, active: list[int], scale: np.ndarray, rtol: float = PSD_RTOL) -> dict:
     """Semi-definite lower Cholesky factor over ``active`` inputs, as entry arrays.
 
     Returns ``L[(r, q)]`` for active-index pairs ``r >= q``. A clearly negative pivot, or
@@ -107,7 +108,7 @@ def cholesky(s: dict, active: list[int], scale: np.ndarray, rtol: float = 1e-10)
 
 def _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol):
     s = cr * sh - sr * ch
-    den = np.where(np.abs(s) < tol, np.where(s < 0.0, -tol, tol), s)
+    den = _safe_denominator(s, tol)
     dx = xh - xr
     dy = yh - yr
     inv = 1.0 / den

@@ -18,7 +18,6 @@ takes a pure-Python fast path (:mod:`hrnav_env.core.fastpath`); batches are vect
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -32,7 +31,7 @@ from .sigma_points import (
     DEFAULT_ALPHA,
     DEFAULT_BETA,
     DEFAULT_KAPPA,
-    sigma_weights,
+    point_weights,
     unscented_transform,
 )
 
@@ -140,8 +139,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
         c_arr = np.asarray(cov, dtype=np.float64)
         if m_arr.shape == (6,) and c_arr.shape == (6, 6):
             return _estimate_scalar(m_arr, c_arr, method, params, tol)
-    if method in ("linearization", "sigma_point"):
-        return _estimate_batched(mean, cov, method, params, tol)
+        return _estimate_batched(m_arr, c_arr, method, params, tol)
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
@@ -211,7 +209,7 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
         if method == "linearization":
             res = batched.linearize(mg, sg, active, tol)
         else:
-            c, w, wc_sum = _scalar_weights(len(active), **sp)
+            c, w, wc_sum = point_weights(len(active), **sp)
             res = batched.sigma_point(mg, chol, active, c, wc_sum, w, tol)
         for dst, src in zip(out, res, strict=True):
             if index is None:
@@ -246,19 +244,9 @@ def _estimate_scalar(m_arr, c_arr, method, params, tol) -> CrossingEstimate:
     if method == "linearization":
         res = fastpath.linearize_scalar(m, C, active, tol)
     else:
-        c, w, wc_sum = _scalar_weights(len(active), **_sigma_params(params))
+        c, w, wc_sum = point_weights(len(active), **_sigma_params(params))
         res = fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, tol)
     return result_from_scalar(res, method)
-
-
-@functools.lru_cache(maxsize=64)
-def _scalar_weights(n: int, kind: str, alpha: float, beta: float, kappa: float):
-    """``(spread, non-centre weight, sum of covariance weights)`` for ``n`` inputs."""
-    if n == 0:
-        sigma_weights(1, kind, alpha, beta, kappa)  # still validate the parameters
-        return 1.0, 0.0, 2.0
-    c, wm, wc = sigma_weights(n, kind, alpha, beta, kappa)
-    return float(c), float(wm[-1]), float(wc.sum())
 
 
 def result_from_scalar(res: tuple, method: str) -> CrossingEstimate:

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import math
 
+from ._checks import PSD_RTOL, SYM_RTOL
 from .geometry import PARALLEL_TOL
 
 _NAN_SENTINEL_MSG = "cov must be finite; got NaN or inf entries"
 
 
-def check_cov_scalar(cov_rows: list, rtol: float = 1e-9):
+def check_cov_scalar(cov_rows: list, rtol: float = SYM_RTOL):
     """Validate a 6x6 covariance given as nested lists; return ``(C, L, active)``.
 
     The rows are symmetrised in place (pass a copy, e.g. ``ndarray.tolist()``).
@@ -71,7 +72,7 @@ def check_cov_scalar(cov_rows: list, rtol: float = 1e-9):
     return C, _cholesky_active(C, active, scale), active
 
 
-def _cholesky_active(C, active, scale, rtol=1e-10):
+def _cholesky_active(C, active, scale, rtol=PSD_RTOL):
     """Semi-definite Cholesky of the active sub-block; rows/cols indexed like ``active``.
 
     A pivot below ``-sqrt(rtol) * scale``, or a zero pivot whose column below is not zero,

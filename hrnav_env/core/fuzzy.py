@@ -74,13 +74,16 @@ import math
 
 import numpy as np
 
+from hrnav_env.core._checks import as_covariance, check_choice, check_positive
 from hrnav_env.core.geometry import (
     PARALLEL_TOL,
     _check_inputs,
     _check_tol,
     _safe_denominator,
     a_rh_matrix,
+    wrap_angle,
 )
+from hrnav_env.core.linearization import cov_from_std_rho
 
 #: Membership function shapes accepted by :class:`TSCrossingModel`.
 MEMBERSHIPS = ("gaussian", "bell", "triangular")
@@ -113,12 +116,6 @@ _MIN_SETS, _MAX_SETS = 3, 360
 _DIFF = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])
 
 
-def wrap_angle(a) -> np.ndarray:
-    """Angles (rad) wrapped to ``(-pi, pi]``, elementwise."""
-    a = np.asarray(a, dtype=np.float64)
-    return math.pi - np.mod(math.pi - a, _TWO_PI)
-
-
 def default_width(membership: str, sector_deg: float) -> float:
     """Default membership width (deg) for a sector size (deg).
 
@@ -134,13 +131,11 @@ def default_width(membership: str, sector_deg: float) -> float:
 
 
 def _check_membership(membership) -> str:
-    if membership not in MEMBERSHIPS:
-        raise ValueError(f"membership must be one of {MEMBERSHIPS}; got {membership!r}")
-    return membership
+    return check_choice(membership, "membership", MEMBERSHIPS)
 
 
 def _check_sector(sector_deg) -> float:
-    sector = _check_positive(sector_deg, "sector_deg")
+    sector = check_positive(sector_deg, "sector_deg")
     n = 360.0 / sector
     if abs(n - round(n)) > 1e-9:
         raise ValueError(
@@ -155,27 +150,6 @@ def _check_sector(sector_deg) -> float:
             f"degrees; got {sector_deg!r}"
         )
     return sector
-
-
-def _check_positive(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number; got {value!r}") from None
-    if not (np.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name} must be positive and finite; got {value!r}")
-    return v
-
-
-def _check_cov(cov, name: str = "cov") -> np.ndarray:
-    cov = np.asarray(cov, dtype=np.float64)
-    if cov.ndim < 2 or cov.shape[-2:] != (6, 6):
-        raise ValueError(f"{name} must have shape (..., 6, 6); got shape {cov.shape}")
-    if not np.all(np.isfinite(cov)):
-        raise ValueError(f"{name} must be finite; got non-finite entries")
-    if np.any(np.diagonal(cov, axis1=-2, axis2=-1) < 0.0):
-        raise ValueError(f"{name} must have a non-negative diagonal (variances)")
-    return 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
 def _log_membership(d: np.ndarray, membership: str, width: float, slope: float) -> np.ndarray:
@@ -251,20 +225,16 @@ class TSCrossingModel:
         self._membership = _check_membership(membership)
         if width is None:
             width = default_width(membership, self._sector_deg)
-        self._width_deg = _check_positive(width, "width")
+        self._width_deg = check_positive(width, "width")
         if membership == "triangular" and self._width_deg <= self._sector_deg / 2.0:
             raise ValueError(
                 f"width (triangle half-width) must exceed sector_deg / 2 = "
                 f"{self._sector_deg / 2.0:g} so that the sets cover the circle; got {width!r}"
             )
-        self._bell_slope = _check_positive(bell_slope, "bell_slope")
-        self._mass_tol = _check_positive(mass_tol, "mass_tol")
+        self._bell_slope = check_positive(bell_slope, "bell_slope")
+        self._mass_tol = check_positive(mass_tol, "mass_tol")
         self._parallel_tol = _check_tol(parallel_tol)
-        if parallel_rules not in PARALLEL_RULES:
-            raise ValueError(
-                f"parallel_rules must be one of {PARALLEL_RULES}; got {parallel_rules!r}"
-            )
-        self._parallel_rules = parallel_rules
+        self._parallel_rules = check_choice(parallel_rules, "parallel_rules", PARALLEL_RULES)
 
         self._n = round(360.0 / self._sector_deg)
         self._sector = math.radians(self._sector_deg)
@@ -509,7 +479,7 @@ class TSCrossingModel:
         cov : array_like (..., 6, 6)
             Input covariance in the same order; its leading axes broadcast against ``x``'s.
             The paper's 2-input case is ``diag(sigma_phiR^2, sigma_phiH^2, 0, 0, 0, 0)``.
-            It is symmetrised; its diagonal must be non-negative.
+            It must be symmetric positive semi-definite.
 
         Returns
         -------
@@ -527,7 +497,7 @@ class TSCrossingModel:
         sets exactly on the grid) the variances come out as 1e60, i.e. "unknown".
         """
         x = _check_inputs(x)
-        cov = _check_cov(cov)
+        cov = as_covariance(cov, "cov", 6)[0]
         batch = np.broadcast_shapes(x.shape[:-1], cov.shape[:-2])
         x = np.broadcast_to(x, (*batch, 6))
         flat, w = self._rules(x)
@@ -545,10 +515,7 @@ class TSCrossingModel:
         rho = np.clip(np.sum(w * rho_ij, axis=-1), -1.0, 1.0)
         s1 = 1.0 / np.sqrt(np.maximum(np.sum(w_prec / v1, axis=-1), _PREC_FLOOR))
         s2 = 1.0 / np.sqrt(np.maximum(np.sum(w_prec / v2, axis=-1), _PREC_FLOOR))
-        c12 = rho * s1 * s2
-        out = np.stack(
-            (np.stack((s1 * s1, c12), axis=-1), np.stack((c12, s2 * s2), axis=-1)), axis=-2
-        )
+        out = cov_from_std_rho(np.stack((s1, s2), axis=-1), rho)
         return self._point_from_rules(x, flat, w), out
 
 

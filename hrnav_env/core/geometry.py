@@ -29,9 +29,15 @@ Conventions used across :mod:`hrnav_env.core`:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._checks import check_open_unit
+
+_PI = math.pi
+_TAU = 2.0 * math.pi
 
 #: Default tolerance on ``|sin(phi_H - phi_R)|`` below which paths count as parallel.
 PARALLEL_TOL = 1e-6
@@ -76,10 +82,21 @@ def _check_inputs(x, name: str = "x") -> np.ndarray:
 
 
 def _check_tol(parallel_tol: float) -> float:
-    tol = float(parallel_tol)
-    if not (np.isfinite(tol) and 0.0 < tol < 1.0):
-        raise ValueError(f"parallel_tol must be in (0, 1); got {parallel_tol!r}")
-    return tol
+    return check_open_unit(parallel_tol, "parallel_tol")
+
+
+def wrap_angle(a):
+    """Angle(s) ``a`` wrapped to ``(-pi, pi]`` (float or ndarray, elementwise)."""
+    if isinstance(a, float | int):
+        return _wrap_scalar(a)
+    a = np.asarray(a, dtype=np.float64)
+    r = _PI - np.mod(_PI - a, _TAU)
+    return np.where(r <= -_PI, r + _TAU, r)
+
+
+def _wrap_scalar(a: float) -> float:
+    r = _PI - (_PI - a) % _TAU
+    return r + _TAU if r <= -_PI else r
 
 
 def _safe_denominator(s: np.ndarray, tol: float) -> np.ndarray:

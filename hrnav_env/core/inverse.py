@@ -79,7 +79,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector, check_choice
+from ._checks import as_covariance, as_vector, check_choice, check_int, check_open_unit
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked, _jacobian_unchecked
 from .linearization import std_and_rho
 from .sigma_points import (
@@ -352,7 +352,7 @@ def _heading_setup(x, output_std, parallel_tol, degenerate_tol):
     t = _check_output_std(output_std)
     x, t, _ = _prepare(x, t, "output_std", 1)
     tol = _check_tol(parallel_tol)
-    degenerate_tol = _check_rel_tol(degenerate_tol, "degenerate_tol")
+    degenerate_tol = check_open_unit(degenerate_tol, "degenerate_tol")
     crossing, jac = _heading_jacobian(x, tol)
     jh = jac[..., :2]
     return t, crossing, jh, _singular_codes(jh, crossing.sin_angle, tol, degenerate_tol)
@@ -487,8 +487,8 @@ def linearization_inverse_cov(x, output_cov, *, parallel_tol: float = PARALLEL_T
     _positive(np.diagonal(p, axis1=-2, axis2=-1), "the variances of output_cov")
     x, p, _ = _prepare(x, p, "output_cov", 2)
     tol = _check_tol(parallel_tol)
-    degenerate_tol = _check_rel_tol(degenerate_tol, "degenerate_tol")
-    rtol = _check_rel_tol(exact_rtol, "exact_rtol")
+    degenerate_tol = check_open_unit(degenerate_tol, "degenerate_tol")
+    rtol = check_open_unit(exact_rtol, "exact_rtol")
     crossing, jac = _heading_jacobian(x, tol)
     jh = jac[..., :2]
     a, b, c, d = jh[..., 0, 0], jh[..., 0, 1], jh[..., 1, 0], jh[..., 1, 1]
@@ -523,13 +523,6 @@ def linearization_inverse_cov(x, output_cov, *, parallel_tol: float = PARALLEL_T
     return CovarianceFit(input_std=np.sqrt(v), rho=rho, feasible=feasible, code=code,
                          reason=_reason(code), crossing_valid=crossing.valid, output_cov=fit,
                          residual=residual, exact=residual <= rtol * scale)
-
-
-def _check_rel_tol(value, name: str) -> float:
-    v = float(value)
-    if not (np.isfinite(v) and 0.0 < v < 1.0):
-        raise ValueError(f"{name} must be in (0, 1); got {value!r}")
-    return v
 
 
 # ------------------------------------------------------------------ sigma-point inverse
@@ -592,9 +585,8 @@ def sigma_point_inverse(x, output_std, *, kind: str = "merwe", alpha: float = DE
     """
     t = _check_output_std(output_std)
     ut = _check_ut(kind, alpha, beta, kappa)
-    rtol = _check_rel_tol(rtol, "rtol")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1; got {max_iter!r}")
+    rtol = check_open_unit(rtol, "rtol")
+    check_int(max_iter, "max_iter", 1)
     lin = linearization_inverse(x, t, parallel_tol=parallel_tol, degenerate_tol=degenerate_tol)
     tol = _check_tol(parallel_tol)
     x, t, batch = _prepare(x, t, "output_std", 1)
@@ -891,7 +883,7 @@ def max_equal_heading_std(x, max_output_std, method: str = "linearization",
     check_choice(method, "method", METHODS)
     check_choice(criterion, "criterion", CRITERIA)
     ut = _check_ut(kind, alpha, beta, kappa) if method == "sigma_point" else None
-    rtol = _check_rel_tol(rtol, "rtol")
+    rtol = check_open_unit(rtol, "rtol")
     x = as_vector(x, "x", 6)
     bound = np.asarray(max_output_std, dtype=np.float64)
     if not np.all(np.isfinite(bound)):

@@ -72,8 +72,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector, check_positive, psd_cholesky
-from .sigma_points import sigma_weights
+from ._checks import PSD_RTOL, as_covariance, as_vector, check_positive, psd_cholesky
+from .geometry import _wrap_scalar, wrap_angle
+from .sigma_points import _points_from_chol, point_weights
 
 #: Default Merwe parameters for *filtering* (see the module docstring for why alpha = 1).
 #: ``sum(Wc) - 2 = beta - alpha^2`` is the weight of ``delta delta^T`` in the centred moments.
@@ -82,25 +83,6 @@ DEFAULT_FILTER_BETA = 2.0
 DEFAULT_FILTER_KAPPA = 0.0
 
 _PI = math.pi
-_TAU = 2.0 * math.pi
-
-
-# ----------------------------------------------------------------------------- angles
-
-
-def wrap_angle(a):
-    """Angle(s) ``a`` wrapped to ``(-pi, pi]`` (float or ndarray, elementwise)."""
-    if isinstance(a, float | int):
-        r = _PI - (_PI - a) % _TAU
-        return r + _TAU if r <= -_PI else r
-    a = np.asarray(a, dtype=np.float64)
-    r = _PI - np.mod(_PI - a, _TAU)
-    return np.where(r <= -_PI, r + _TAU, r)
-
-
-def _wrap_scalar(a: float) -> float:
-    r = _PI - (_PI - a) % _TAU
-    return r + _TAU if r <= -_PI else r
 
 
 def _angle_index(angles, size: int, name: str) -> tuple[int, ...]:
@@ -158,18 +140,8 @@ def _filter_weights(alpha, beta, kappa, n):
         alpha, beta, kappa = float(alpha), float(beta), float(kappa)
     except (TypeError, ValueError):
         raise ValueError("alpha, beta and kappa must be numbers") from None
-    c, wm, wc = sigma_weights(n, "merwe", alpha, beta, kappa)  # names alpha/beta/kappa
-    return float(c), float(wm[1]), float(wc.sum() - 2.0)
-
-
-def _draw(mean: np.ndarray, chol: np.ndarray, c: float) -> np.ndarray:
-    """Sigma points (..., 2n+1, n) in filterpy's order: centre, plus points, minus points."""
-    shape = np.broadcast_shapes(mean.shape[:-1], chol.shape[:-2])
-    n = mean.shape[-1]
-    mean = np.broadcast_to(mean, (*shape, n))
-    off = math.sqrt(c) * np.swapaxes(np.broadcast_to(chol, (*shape, n, n)), -1, -2)
-    centre = mean[..., None, :]
-    return np.concatenate((centre, centre + off, centre - off), axis=-2)
+    c, w, wc_sum = point_weights(n, "merwe", alpha, beta, kappa)
+    return c, w, wc_sum - 2.0
 
 
 def _centred(images: np.ndarray, w: float, idx: tuple[int, ...]):
@@ -250,7 +222,7 @@ def ukf_predict(mean, cov, fx: Callable, Q, dt: float = 1.0, *, angles: Sequence
 
 def _predict_core(mean, chol, fx, Q, dt, idx, c, w, k):
     """:func:`ukf_predict` on validated arrays."""
-    points = _draw(mean, chol, c)
+    points = _points_from_chol(mean, chol, c)
     images = _call_model(fx, points, (dt,), "fx", mean.shape[-1])
     y0, d, delta = _centred(images, w, idx)
     x_f = _wrap_columns(y0 + delta, idx)
@@ -298,7 +270,7 @@ def _update_core(mean, cov, chol, z, hx, R, idx, z_angles, c, w, k,
                  checked: bool = False) -> UkfUpdate:
     """:func:`ukf_update` on a validated state; ``z`` finite; ``R``, ``z_angles`` raw unless
     ``checked`` (then ``R`` is a validated (m, m) covariance and ``z_angles`` an index tuple)."""
-    points = _draw(mean, chol, c)
+    points = _points_from_chol(mean, chol, c)
     images = _call_model(hx, points, (), "hx")
     m = images.shape[-1]
     if z.shape[-1] != m:
@@ -347,14 +319,7 @@ def _cholesky(cov: np.ndarray, name: str) -> np.ndarray:
 
 
 def _check_dt(dt, allow_zero: bool = False) -> float:
-    try:
-        v = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"dt must be a finite number; got {dt!r}") from None
-    if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"dt must be a finite number {bound}; got {dt!r}")
-    return v
+    return check_positive(dt, "dt", allow_zero=allow_zero)
 
 
 class SigmaPointKalmanFilter:
@@ -584,8 +549,7 @@ class AgentTracker:
 
     def process_noise(self, dt: float) -> np.ndarray:
         """``Q(dt)`` (4, 4) of this tracker (see :func:`agent_process_noise`)."""
-        return agent_process_noise(dt, self.heading_walk_std, self.speed_walk_std,
-                                   self.position_walk_std)
+        return np.diag(self._q_rate) * _check_dt(dt)
 
     def predict(self, dt: float) -> None:
         """Propagate the estimate by ``dt`` seconds (eq 37-42), ``dt > 0``."""
@@ -685,7 +649,7 @@ class AgentTracker:
         P = self._P
         # semi-definite Cholesky of the 4x4 P, as _checks.psd_cholesky (zero pivots allowed)
         p0, p1, p2, p3 = P
-        tol = 1e-10 * max(p0[0], p1[1], p2[2], p3[3])
+        tol = PSD_RTOL * max(p0[0], p1[1], p2[2], p3[3])
         a = p0[0]
         l00 = math.sqrt(a) if a > tol else 0.0
         i0 = 1.0 / l00 if l00 > 0.0 else 0.0

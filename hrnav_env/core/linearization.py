@@ -64,6 +64,15 @@ def std_and_rho(cov: np.ndarray):
     return std, np.clip(rho, -1.0, 1.0)
 
 
+def cov_from_std_rho(std: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """The 2x2 covariance ``[[s1^2, rho s1 s2], [rho s1 s2, s2^2]]`` (..., 2, 2), the inverse
+    of :func:`std_and_rho`; PSD whenever ``|rho| <= 1``."""
+    s1, s2 = std[..., 0], std[..., 1]
+    off = rho * s1 * s2
+    return np.stack((np.stack((s1 * s1, off), axis=-1), np.stack((off, s2 * s2), axis=-1)),
+                    axis=-2)
+
+
 def paper_abc(jac_inv: np.ndarray, input_var: np.ndarray):
     """The paper's exponent coefficients ``A, B, C`` (eq 22; eq 33 for six inputs).
 

@@ -79,8 +79,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector
+from ._checks import as_covariance, as_vector, check_int
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
+from .linearization import cov_from_std_rho, std_and_rho
 
 #: MAD -> standard deviation factor for the normal distribution, 1 / Phi^-1(3/4).
 MAD_TO_STD = 1.482602218505602
@@ -247,10 +248,7 @@ def robust_moments(points, mask=None):
         loc = np.where(small[..., None], np.nan, loc)
         std = np.where(small[..., None], np.nan, std)
         rho = np.where(small, np.nan, rho)
-    off = rho * std[..., 0] * std[..., 1]
-    cov = np.stack((np.stack((std[..., 0] ** 2, off), axis=-1),
-                    np.stack((off, std[..., 1] ** 2), axis=-1)), axis=-2)
-    return loc, std, rho, cov, n
+    return loc, std, rho, cov_from_std_rho(std, rho), n
 
 
 # ----------------------------------------------------------------------------- driver
@@ -266,12 +264,6 @@ def _make_rng(seed) -> np.random.Generator:
             f"seed must be a non-negative integer, a numpy Generator or None; got {seed!r}"
         )
     return np.random.default_rng(int(seed))
-
-
-def _check_count(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
 
 
 def parallel_margin(mean: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -324,8 +316,8 @@ def monte_carlo_crossing(mean, cov, n_samples: int = 100_000, *, seed=0, robust:
     """
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
-    n = _check_count(n_samples, "n_samples", 2)
-    chunk = _check_count(chunk_size, "chunk_size", 1)
+    n = check_int(n_samples, "n_samples", 2)
+    chunk = check_int(chunk_size, "chunk_size", 1)
     tol = _check_tol(parallel_tol)
     if not isinstance(robust, bool | np.bool_):
         raise ValueError(f"robust must be a bool; got {robust!r}")
@@ -378,14 +370,11 @@ def monte_carlo_crossing(mean, cov, n_samples: int = 100_000, *, seed=0, robust:
             r_loc[p0:p1], r_std[p0:p1], r_rho[p0:p1], r_cov[p0:p1] = loc, std, rho, rc
         del pts, val
 
-    var = np.diagonal(out_cov, axis1=-2, axis2=-1)
-    std = np.sqrt(np.maximum(var, 0.0))  # NaN (n_used < 2) propagates
     nf = out_n.astype(np.float64)[:, None]
     with np.errstate(invalid="ignore", divide="ignore"):
+        std, rho = std_and_rho(out_cov)  # NaN std (n_used < 2) propagates; rho made NaN too
+        rho = np.where(np.isnan(std[:, 0] * std[:, 1]), np.nan, rho)
         mean_se = std / np.sqrt(nf)
-        den = std[:, 0] * std[:, 1]
-        rho = np.where(den > 0.0, out_cov[:, 0, 1] / np.where(den > 0.0, den, 1.0), 0.0)
-        rho = np.where(np.isnan(den), np.nan, np.clip(rho, -1.0, 1.0))
         se_diag = np.diagonal(out_cov_se, axis1=-2, axis2=-1)
         std_se = np.where(std > 0.0, se_diag / (2.0 * np.where(std > 0.0, std, 1.0)), 0.0)
         std_se = np.where(np.isnan(std), np.nan, std_se)

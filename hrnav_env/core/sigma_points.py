@@ -38,6 +38,7 @@ the corresponding ``n``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -82,6 +83,23 @@ def sigma_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
     wc = wm.copy()
     wm[0], wc[0] = w0m, w0c
     return c, wm, wc
+
+
+@functools.lru_cache(maxsize=64)
+def point_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
+                  beta: float = DEFAULT_BETA, kappa: float = DEFAULT_KAPPA):
+    """``(c, w, wc_sum)`` as plain floats: spread, weight of every non-centre point and the
+    sum of the covariance weights -- all the centred accumulation (module docstring) needs.
+
+    Cached per parameter set. ``n = 0`` (no uncertain input, no points besides the centre)
+    gives ``(1.0, 0.0, 2.0)``, which makes every centred sum vanish; the parameters are
+    still validated.
+    """
+    if n == 0:
+        sigma_weights(1, kind, alpha, beta, kappa)
+        return 1.0, 0.0, 2.0
+    c, wm, wc = sigma_weights(n, kind, alpha, beta, kappa)
+    return float(c), float(wm[-1]), float(wc.sum())
 
 
 def sigma_points(mean, cov, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,

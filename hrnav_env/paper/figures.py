@@ -43,13 +43,13 @@ no display is needed and no global backend state is touched.
 from __future__ import annotations
 
 import math
-import numbers
 import pathlib
 import struct
 from dataclasses import dataclass
 
 import numpy as np
 
+from hrnav_env.core._checks import check_int, check_positive
 from hrnav_env.core.estimate import estimate_crossing
 from hrnav_env.core.fuzzy import get_model
 from hrnav_env.core.geometry import crossing_point
@@ -97,19 +97,6 @@ class FigureInfo:
 
 
 # ----------------------------------------------------------------------------- validation
-
-
-def _check_int(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
-
-
-def _check_positive(value, name: str) -> float:
-    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
-            or not math.isfinite(value) or value <= 0):
-        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
-    return float(value)
 
 
 def _import_figure():
@@ -395,11 +382,11 @@ def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: fl
     :func:`~hrnav_env.core.sigma_points.unscented_transform`); linearization:
     eq 13-24 via :func:`~hrnav_env.core.estimate.estimate_crossing`.
     """
-    seed = _check_int(seed, "seed", 0)
-    samples = _check_int(samples, "samples", 10)
-    grid = _check_int(grid, "grid", 5)
-    window = _check_positive(window, "window")
-    heading_std = _check_positive(heading_std, "heading_std")
+    seed = check_int(seed, "seed", 0)
+    samples = check_int(samples, "samples", 10)
+    grid = check_int(grid, "grid", 5)
+    window = check_positive(window, "window")
+    heading_std = check_positive(heading_std, "heading_std")
     if moving is None:
         moving = MovingScenario()
     elif not isinstance(moving, MovingScenario):

@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrnav_env.core._checks import check_positive
+
 #: The static scenario's mean input ``(phi_R, phi_H, x_R, y_R, x_H, y_H)`` (Section 6).
 PAPER_INPUT = np.array([1.78, 3.69, 2.0, 0.0, 4.0, 10.0])
 #: Heading noise std of Section 6 (rad).
@@ -51,10 +53,9 @@ HEADING_MODES = ("velocity", "motion", "fixed")
 def input_cov(heading_std: float, position_std: float = 0.0) -> np.ndarray:
     """Diagonal 6x6 input covariance: ``heading_std^2`` on both headings, ``position_std^2``
     on the four positions (0: the paper's 2-input case)."""
-    for name, v in (("heading_std", heading_std), ("position_std", position_std)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-            raise ValueError(f"{name} must be a finite number >= 0; got {v!r}")
-    return np.diag([float(heading_std) ** 2] * 2 + [float(position_std) ** 2] * 4)
+    h = check_positive(heading_std, "heading_std", allow_zero=True)
+    p = check_positive(position_std, "position_std", allow_zero=True)
+    return np.diag([h * h] * 2 + [p * p] * 4)
 
 
 @dataclass(frozen=True)
@@ -99,10 +100,8 @@ class MovingScenario:
             raise ValueError(
                 f"heading_mode must be one of {HEADING_MODES}; got {self.heading_mode!r}"
             )
-        for name in ("update_period", "dt"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a finite number > 0; got {v!r}")
+        check_positive(self.update_period, "update_period")
+        check_positive(self.dt, "dt")
         if not self.times or any(not (math.isfinite(t) and t >= 0) for t in self.times):
             raise ValueError(f"times must be a non-empty tuple of numbers >= 0; got {self.times!r}")
 

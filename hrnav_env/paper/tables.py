@@ -30,17 +30,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hrnav_env.core import estimate_crossing
-from hrnav_env.core._checks import psd_cholesky
-from hrnav_env.core.fuzzy import get_model
+from hrnav_env.core._checks import check_int, check_positive, psd_cholesky
+from hrnav_env.core.fuzzy import _check_membership, _check_sector, get_model
 from hrnav_env.core.geometry import crossing_point
 from hrnav_env.core.inverse import (
     linearization_inverse,
     linearization_inverse_cov,
     sigma_point_inverse,
 )
-from hrnav_env.core.monte_carlo import parallel_margin, robust_moments, sample_moments
+from hrnav_env.core.monte_carlo import (
+    MAD_STD_SE_FACTOR,
+    parallel_margin,
+    robust_moments,
+    sample_moments,
+)
+from hrnav_env.core.sigma_points import sigma_points, sigma_weights
 
-from .reference import TABLE1_COLUMNS
+from .reference import TABLE1_COLUMNS, TABLE2
 from .scenario import (
     HEADING_MODES,
     PAPER_HEADING_STD,
@@ -97,28 +103,26 @@ class ReproductionConfig:
     heading_mode: str = "velocity"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0; got {self.seed!r}")
-        if not isinstance(self.samples, int) or isinstance(self.samples, bool) \
-                or self.samples < 100:
-            raise ValueError(f"samples must be an integer >= 100; got {self.samples!r}")
-        for name in ("heading_std", "position_std"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a finite number > 0; got {v!r}")
-        if not self.table1_stds or any(not (math.isfinite(s) and s > 0)
-                                       for s in self.table1_stds):
-            raise ValueError(f"table1_stds must be numbers > 0; got {self.table1_stds!r}")
-        if not self.sectors or any(not (s > 0 and abs(360.0 / s - round(360.0 / s)) < 1e-9)
-                                   for s in self.sectors):
-            raise ValueError(f"sectors must divide 360 degrees; got {self.sectors!r}")
-        bad = [m for m in self.memberships if m not in ("gaussian", "bell", "triangular")]
-        if not self.memberships or bad:
-            raise ValueError("memberships must be among 'gaussian', 'bell', 'triangular'; "
-                             f"got {self.memberships!r}")
-        if not isinstance(self.filter_runs, int) or isinstance(self.filter_runs, bool) \
-                or self.filter_runs < 10:
-            raise ValueError(f"filter_runs must be an integer >= 10; got {self.filter_runs!r}")
+        check_int(self.seed, "seed", 0)
+        check_int(self.samples, "samples", 100)
+        check_int(self.filter_runs, "filter_runs", 10)
+        check_positive(self.heading_std, "heading_std")
+        check_positive(self.position_std, "position_std")
+        if not self.table1_stds:
+            raise ValueError("table1_stds must not be empty")
+        for s in self.table1_stds:
+            check_positive(s, "table1_stds entry")
+        # the fuzzy model's own checks, reported under this config's field names
+        for field_name, values, check in (("sectors", self.sectors, _check_sector),
+                                          ("memberships", self.memberships,
+                                           _check_membership)):
+            if not values:
+                raise ValueError(f"{field_name} must not be empty")
+            for v in values:
+                try:
+                    check(v)
+                except ValueError as exc:
+                    raise ValueError(f"{field_name}: {exc}") from None
         MovingScenario(heading_mode=self.heading_mode)  # validates heading_mode
 
 
@@ -197,7 +201,7 @@ def measure(points: np.ndarray, *, margin: float = math.inf) -> Moments:
     n = points.shape[0]
     if margin < MIN_PARALLEL_MARGIN:
         loc, std, rho, cov, _ = robust_moments(points)
-        se = 1.1664 * std / math.sqrt(n)
+        se = MAD_STD_SE_FACTOR * std / math.sqrt(n)
         return Moments(loc, cov, "robust", se, (1 - rho**2) / math.sqrt(n),
                        np.full((2, 2), np.nan), n,
                        f"parallel margin {margin:.1f} < {MIN_PARALLEL_MARGIN:g}: the sample "
@@ -390,18 +394,6 @@ class Table2:
                     sigma_sensitivity=self.sigma_sensitivity)
 
 
-def _input_moments(cov2: np.ndarray, draws: np.ndarray | None = None) -> Moments:
-    """Moments of the two headings themselves (the inverse rows' "covariance")."""
-    if draws is None:
-        return computed(PAPER_INPUT[:2], cov2)
-    mu, cov, cov_se, _ = sample_moments(draws[:, :2])
-    std = np.sqrt(np.diag(cov))
-    rho = cov[0, 1] / (std[0] * std[1])
-    n = draws.shape[0]
-    return Moments(mu, cov, "sample", np.diag(cov_se) / (2 * std), (1 - rho**2) / math.sqrt(n),
-                   cov_se, n)
-
-
 def table2(config: ReproductionConfig | None = None) -> Table2:
     """Table 2: 2 and 6 inputs by sigma points and linearization; direct and inverse solution.
 
@@ -440,8 +432,8 @@ def table2(config: ReproductionConfig | None = None) -> Table2:
     closed_loop = measure(crossing_point(draws).point,
                           margin=float(parallel_margin(x, rec_cov6)))
     rows.append(Table2Row(
-        "inverse", "Inverse solution (eq 27-28)", _input_moments(rec_cov),
-        _input_moments(rec_cov, draws), "inverse solution",
+        "inverse", "Inverse solution (eq 27-28)", computed(x[:2], rec_cov),
+        measure(draws[:, :2]), "inverse solution",
         detail=dict(
             target_output_std=lin2.std.tolist(),
             linearization_input_std=rec.tolist(), linearization_feasible=bool(inv.feasible),
@@ -452,14 +444,13 @@ def table2(config: ReproductionConfig | None = None) -> Table2:
         )))
 
     # the paper's own printed direct covariance, inverted
-    from .reference import TABLE2
     p_direct = np.array(TABLE2["direct solution"]["P"])
     std_direct = np.sqrt(np.diag(p_direct))
     inv_p = linearization_inverse(x, std_direct)
     fit_p = linearization_inverse_cov(x, p_direct)
     rows.append(Table2Row(
         "inverse_of_printed", "Inverse of the paper's printed direct P",
-        _input_moments(np.diag(np.asarray(inv_p.input_std) ** 2)), None, None,
+        computed(x[:2], np.diag(np.asarray(inv_p.input_std) ** 2)), None, None,
         detail=dict(
             printed_direct_P=p_direct.tolist(),
             std_inverse_input_std=np.asarray(inv_p.input_std).tolist(),
@@ -474,15 +465,14 @@ def table2(config: ReproductionConfig | None = None) -> Table2:
                         ("merwe", 1.0), ("julier", 1.0)):
         params = dict(kind=kind) if kind == "julier" else dict(kind=kind, alpha=alpha)
         est = estimate(x, cov2, "sigma_point", **params)
-        n = 2
-        lam = alpha**2 * n - n
-        w0 = lam / (n + lam) if kind == "merwe" else None
+        w0 = float(sigma_weights(2, "merwe", alpha)[1][0]) if kind == "merwe" else None
         sens.append(dict(kind=kind, alpha=alpha if kind == "merwe" else None,
                          w0_eq38=w0, std=est.std.tolist(), rho=est.rho))
     for alpha in (1e-2, 1e-3):
         mean, cov_l = literal_eq42(x, config.heading_std, alpha)
         m = computed(mean, cov_l)
-        sens.append(dict(kind="eq 38/42 literal", alpha=alpha, w0_eq38=1.0 - alpha**-2,
+        sens.append(dict(kind="eq 38/42 literal", alpha=alpha,
+                         w0_eq38=float(sigma_weights(2, "merwe", alpha)[1][0]),
                          std=m.std.tolist(), rho=m.rho))
     return Table2(rows, sens)
 
@@ -495,19 +485,17 @@ def literal_eq42(x, heading_std: float, alpha: float, kappa: float = 0.0):
     weights on the mean and the covariance (eq 42; the scaled transformation adds
     ``1 - alpha^2 + beta`` to the centre's covariance weight). Returns ``(mean, cov)``.
     """
-    n = 2
-    lam = alpha**2 * (n + kappa) - n
-    w0 = lam / (n + lam)
-    w = np.array([w0] + [(1.0 - w0) / (2 * n)] * (2 * n))
-    spread = math.sqrt(n / (1.0 - w0)) * heading_std
-    pts = np.tile(np.asarray(x, dtype=float), (2 * n + 1, 1))
-    for i in range(n):
-        pts[1 + i, i] += spread
-        pts[1 + n + i, i] -= spread
+    x = np.asarray(x, dtype=float)
+    # the library's points (eq 38-39: spread sqrt(n / (1 - W0)) = sqrt(n + lambda)) ...
+    heading_pts, wm, _ = sigma_points(x[:2], np.eye(2) * heading_std**2, "merwe", alpha,
+                                      0.0, kappa)
+    pts = np.broadcast_to(x, (heading_pts.shape[0], 6)).copy()
+    pts[:, :2] = heading_pts
     images = crossing_point(pts).point
-    mean = w @ images
+    # ... with the mean weights on the covariance too, as eq 42 is printed
+    mean = wm @ images
     d = images - mean
-    return mean, np.einsum("j,ja,jb->ab", w, d, d)
+    return mean, np.einsum("j,ja,jb->ab", wm, d, d)
 
 
 # ----------------------------------------------------------------------------- Table 3
