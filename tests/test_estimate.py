@@ -118,3 +118,29 @@ def test_bad_inputs_name_the_parameter(method, batched):
     bad[0, 1] = bad[1, 0] = 1e-3  # |rho| = 2.5
     with pytest.raises(ValueError, match="positive semi-definite"):
         run(PAPER_X, bad)
+
+
+@pytest.mark.parametrize("method", ["linearization", "sigma_point", "fuzzy_linearization",
+                                    "fuzzy_sigma_point"])
+def test_empty_batch_gives_empty_results(method):
+    est = estimate_crossing(np.zeros((0, 6)), np.zeros((0, 6, 6)), method)
+    assert est.mean.shape == (0, 2) and est.cov.shape == (0, 2, 2)
+    assert est.valid.shape == (0,) and est.std.shape == (0, 2)
+
+
+def test_parallel_tol_reaches_the_fuzzy_model():
+    from hrnav_env.core.fuzzy import get_model
+
+    cov = heading_cov(0.02, 0.02)
+    model = get_model(30.0, "gaussian", parallel_tol=0.5)
+    expected = {
+        "fuzzy_linearization": model.linearize(PAPER_X, cov),
+        "fuzzy_sigma_point": unscented_transform(model.point, PAPER_X, cov),
+    }
+    for method, (mean, out_cov) in expected.items():
+        est = estimate_crossing(PAPER_X, cov, method, sector_deg=30, parallel_tol=0.5)
+        assert np.allclose(est.mean, mean, rtol=0, atol=1e-12)
+        assert np.allclose(est.cov, out_cov, rtol=1e-9, atol=1e-15)
+        # a different tolerance is a different model, so the answer moves
+        default = estimate_crossing(PAPER_X, cov, method, sector_deg=30)
+        assert not np.allclose(est.mean, default.mean, rtol=0, atol=1e-6)

@@ -150,7 +150,10 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     if method in ("fuzzy_linearization", "fuzzy_sigma_point"):
         from .fuzzy import get_model
 
-        model = get_model(params.get("sector_deg", 7.5), params.get("membership", "gaussian"))
+        # parallel_tol goes to the model only when given, so default calls share one cache key
+        options = {"parallel_tol": tol} if "parallel_tol" in params else {}
+        model = get_model(params.get("sector_deg", 7.5), params.get("membership", "gaussian"),
+                          **options)
         if method == "fuzzy_linearization":
             out_mean, out_cov = model.linearize(mean, cov)
         else:
@@ -194,11 +197,16 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
     n = math.prod(shape)
     m2 = np.broadcast_to(mean, (*shape, 6)).reshape(n, 6)
     c2 = np.broadcast_to(cov, (*shape, 6, 6)).reshape(n, 6, 6)
-    m, s, mask, scale = batched.validate(m2, c2)
     if method == "sigma_point":
         sp = _sigma_params(params)
+        point_weights(0, **sp)  # validates the parameters, also for an empty batch
+    if n == 0:  # an empty batch has no problems to validate or group
+        groups = ()
+    else:
+        m, s, mask, scale = batched.validate(m2, c2)
+        groups = batched.group_by_known_inputs(mask)
     out = [np.empty(n) for _ in range(8)] + [np.empty(n, dtype=bool)]
-    for active, index in batched.group_by_known_inputs(mask):
+    for active, index in groups:
         if index is None:
             mg, sg, scg = m, s, scale
         else:

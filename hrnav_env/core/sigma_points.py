@@ -171,6 +171,9 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
     cov = np.broadcast_to(cov, (*shape, n, n))
     chol = np.broadcast_to(chol, (*shape, n, n))
     mask = uncertain_mask(cov)
+    if mask.size == 0:  # an empty batch: one (empty) group
+        return _transform_group(fn, mean, chol, np.zeros(n, dtype=bool), kind, alpha, beta,
+                                kappa)
     if shape == () or bool(np.all(mask == mask.reshape(-1, n)[0])):
         return _transform_group(fn, mean, chol, mask.reshape(-1, n)[0], kind, alpha, beta, kappa)
     flat_mask = mask.reshape(-1, n)
