@@ -259,4 +259,4 @@ def test_structured_cholesky_equals_the_general_factor():
         cov[np.ix_([1, 4, 5], [1, 4, 5])] = ph
         rows = cov.tolist()
         general = fastpath._cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
-        np.testing.assert_allclose(_block_cholesky(rows), general, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(_block_cholesky(float(hv), float(pv), ph.tolist()), general, rtol=1e-12, atol=1e-15)

@@ -128,6 +128,14 @@ def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
     return v
 
 
+def check_finite(value, name: str) -> float:
+    """``value`` as a finite float (any sign)."""
+    v = _as_real(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return v
+
+
 def check_open_unit(value, name: str) -> float:
     """``value`` as a float in the open interval (0, 1) (tolerances)."""
     v = _as_real(value)

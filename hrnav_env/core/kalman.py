@@ -721,7 +721,9 @@ class AgentTracker:
                    [P02, P12, P22, P23], [P03, P13, P23, P33]]
 
     def _update_fast(self, z) -> None:
-        if type(z) is np.ndarray and z.shape == (3,) and z.dtype == np.float64:
+        if type(z) is tuple and len(z) == 3 and all(type(t) is float for t in z):
+            z0, z1, z2 = z  # the env's sensor hands plain floats
+        elif type(z) is np.ndarray and z.shape == (3,) and z.dtype == np.float64:
             z0, z1, z2 = z.tolist()
         else:
             try:

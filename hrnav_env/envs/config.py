@@ -17,9 +17,9 @@ It is accepted by ``gym.make("HRCrossing-v0", config=...)``; keyword overrides g
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
+from ..core._checks import check_finite, check_positive
 from ..core.estimate import METHOD_PARAMS, METHODS
 from ..safety.risk import RiskConfig
 from ..world.config import (
@@ -83,9 +83,7 @@ class EstimatorConfig:
         if self.tracker not in TRACKERS:
             raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got {self.tracker!r}")
         for name in ("tracker_heading_rate_std", "tracker_speed_rate_std", "min_speed"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"estimator.{name} must be a finite number > 0; got {v!r}")
+            check_positive(getattr(self, name), f"estimator.{name}")
 
 
 @dataclass(frozen=True)
@@ -121,9 +119,7 @@ class RewardConfig:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not math.isfinite(v):
-                raise ValueError(f"reward.{f.name} must be finite; got {v!r}")
+            check_finite(getattr(self, f.name), f"reward.{f.name}")
 
 
 @dataclass(frozen=True)
@@ -154,9 +150,7 @@ class ObservationConfig:
 
     def __post_init__(self):
         for name in ("distance_scale", "time_scale", "std_scale"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"observation.{name} must be a finite number > 0; got {v!r}")
+            check_positive(getattr(self, name), f"observation.{name}")
 
 
 @dataclass(frozen=True)
@@ -198,9 +192,7 @@ class HRCrossingConfig:
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}; got "
                              f"{self.action_mode!r}")
-        if not (math.isfinite(self.discomfort_distance) and self.discomfort_distance > 0):
-            raise ValueError("discomfort_distance must be a finite number > 0 (m); got "
-                             f"{self.discomfort_distance!r}")
+        check_positive(self.discomfort_distance, "discomfort_distance")
         check_compatible(self.world, self.robot, self.pedestrian, self.sensor, self.scenario)
 
     # -- construction from keyword overrides ------------------------------------------

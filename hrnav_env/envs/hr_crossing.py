@@ -15,11 +15,10 @@ import numpy as np
 from gymnasium import spaces
 
 from ..core import fastpath
-from ..core.estimate import estimate_crossing
+from ..core.estimate import _sigma_params, estimate_crossing
 from ..core.kalman import AgentTracker
-from ..core.sigma_points import DEFAULT_ALPHA, DEFAULT_BETA, DEFAULT_KAPPA, sigma_weights
+from ..core.sigma_points import point_weights
 from ..safety.risk import collision_risk
-from ..world.config import SCENARIOS, check_scenario_name
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
@@ -79,7 +78,7 @@ class HRCrossingEnv(gym.Env):
                              f"None; got {render_mode!r}")
         self.render_mode = render_mode
         self.world = World(cfg.world, cfg.robot, cfg.pedestrian, cfg.sensor, cfg.scenario)
-        self.control_dt = cfg.world.dt * cfg.world.substeps
+        self.control_dt = self.world.control_dt
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt, 3)}
 
         obs_cfg = cfg.observation
@@ -92,11 +91,11 @@ class HRCrossingEnv(gym.Env):
         est = cfg.estimator
         self._method = est.uncertainty
         self._method_params = dict(est.method_params)
+        # EstimatorConfig has checked parallel_tol
         self._tol = float(self._method_params.get("parallel_tol", fastpath.PARALLEL_TOL))
-        if self._method == "sigma_point" and self._method_params.get("kind", "merwe") == "merwe":
-            self._sigma_weights = {
-                k: _weights(k, self._method_params) for k in range(1, 7)
-            }
+        if self._method == "sigma_point":
+            sp = _sigma_params(self._method_params)
+            self._sigma_weights = {k: point_weights(k, **sp) for k in range(1, 7)}
         else:
             self._sigma_weights = None
         self._tracker = None
@@ -123,6 +122,9 @@ class HRCrossingEnv(gym.Env):
         self._shield_info = None
         self._trail_r: list = []
         self._trail_h: list = []
+        sh, sp = cfg.sensor.heading_std, cfg.sensor.position_std
+        # the untracked pedestrian's (phi, x, y) covariance: the sensor's, every step
+        self._sensor_cov = ((sh * sh, 0.0, 0.0), (0.0, sp * sp, 0.0), (0.0, 0.0, sp * sp))
 
     # -- Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -133,18 +135,13 @@ class HRCrossingEnv(gym.Env):
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
                                  "['scenario']")
-            scenario = options.get("scenario")
-            if scenario is not None:
-                if scenario not in SCENARIOS:
-                    raise ValueError(f"options['scenario'] must be one of {SCENARIOS}; got "
-                                     f"{scenario!r}")
-                check_scenario_name(scenario, self.config.world, self.config.pedestrian)
+            scenario = options.get("scenario")  # World.reset checks it
         self.scenario_spec = self.world.reset(self.np_random, scenario)
         self._steps = 0
         self._success = False
         w = self.world
         self._goal = w.robot_goal
-        self._prev_goal_dist = math.hypot(self._goal[0] - w.robot_x, self._goal[1] - w.robot_y)
+        self._prev_goal_dist = w.robot_goal_distance
         self._min_sep = w.separation
         if self._tracker is not None:
             z = w.measure_pedestrian(self.np_random)
@@ -174,8 +171,7 @@ class HRCrossingEnv(gym.Env):
             self._tracker.step(w.measure_pedestrian(self.np_random), self.control_dt)
         self._sense()
 
-        gx, gy = self._goal
-        goal_dist = math.hypot(gx - w.robot_x, gy - w.robot_y)
+        goal_dist = w.robot_goal_distance
         collided = w.collided
         success = goal_dist <= self._goal_tol and not collided
         rw = self.config.reward
@@ -223,8 +219,7 @@ class HRCrossingEnv(gym.Env):
             vh = self._tracker.state_tuple()[3]
         else:
             phh, xh, yh = w.measure_pedestrian(rng)
-            sh, sp = self.config.sensor.heading_std, self.config.sensor.position_std
-            ph = ((sh * sh, 0.0, 0.0), (0.0, sp * sp, 0.0), (0.0, 0.0, sp * sp))
+            ph = self._sensor_cov
             vh = w.ped_speed
         if vh < 0.0:
             # the tracker may let the speed dip below zero: walking backwards along phi is
@@ -246,27 +241,24 @@ class HRCrossingEnv(gym.Env):
             [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
         ]
         m = (phr, phh, xr, yr, xh, yh)
-        res = self._estimate(m, C)
+        res = self._estimate(m, C, hv, pv, ph)
         xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = res
         walking = vh >= self._min_ped_speed
         self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid and walking)
+        v_min = self._v_min
+        # times to the crossing, speeds floored at the risk model's v_min
+        self._t_cross = (s_r / (vr if vr > v_min else v_min), s_h / (vh if vh > v_min else v_min))
         # not gated by `valid`: an agent that has just passed the crossing point still
         # occupies it; the risk model decides (zero once it is `d` past, or parallel)
-        if walking:
-            risk, _, _ = collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, vr, vh,
-                                        self._radius_sum, self.config.risk)
-        else:
-            risk = 0.0
-        self._risk = risk
-        self._v_robot = vr
+        self._risk = self.predicted_risk(vr)
 
-    def _estimate(self, m, C):
+    def _estimate(self, m, C, hv, pv, ph):
         method = self._method
         if method == "linearization":
             active = [i for i in range(6) if C[i][i] > 0.0]
             return fastpath.linearize_scalar(m, C, active, self._tol)
-        if method == "sigma_point" and self._sigma_weights is not None:
-            L = _block_cholesky(C)
+        if method == "sigma_point":
+            L = _block_cholesky(hv, pv, ph)
             if L is not None:
                 c, w, wc_sum = self._sigma_weights[6]
                 return fastpath.sigma_point_scalar(m, L, _ALL6, c, wc_sum, w, self._tol)
@@ -321,12 +313,10 @@ class HRCrossingEnv(gym.Env):
         oc = self.config.observation
         if oc.observe_crossing:
             xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
-            v_min = self._v_min
-            vr = self._v_robot if self._v_robot > v_min else v_min
-            vhh = vh if vh > v_min else v_min
-            vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, s_r / vr,
-                                      s_h / vhh, self._risk, xr, yr, c, s, inv_d,
-                                      self._inv_t, oc.std_scale, oc.crossing_covariance)
+            t_r, t_h = self._t_cross
+            vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h,
+                                      self._risk, xr, yr, c, s, inv_d, self._inv_t,
+                                      oc.std_scale, oc.crossing_covariance)
         obs = np.array(vals, dtype=np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
 
@@ -334,8 +324,7 @@ class HRCrossingEnv(gym.Env):
         w = self.world
         xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
         phh, xh, yh, vh = self._est_ped
-        v_min = self._v_min
-        vr = self._v_robot if self._v_robot > v_min else v_min
+        t_r, t_h = self._t_cross
         collided = w.collided
         sep = w.separation
         if sep < self._min_sep:
@@ -352,8 +341,7 @@ class HRCrossingEnv(gym.Env):
             "collision": collided,
             "crossing": {
                 "mean": (xc, yc), "cov": ((pxx, pxy), (pxy, pyy)), "valid": valid,
-                "s_robot": s_r, "s_human": s_h, "t_robot": s_r / vr,
-                "t_human": s_h / (vh if vh > v_min else v_min),
+                "s_robot": s_r, "s_human": s_h, "t_robot": t_r, "t_human": t_h,
                 "method": self._method,
             },
             "pedestrian": {
@@ -372,9 +360,6 @@ class HRCrossingEnv(gym.Env):
         cfg = self.config
         xc, yc, pxx, pxy, pyy, _, _, _, valid = self._crossing
         phh, xh, yh, _ = self._est_ped
-        self._trail_r.append((w.robot_x, w.robot_y))
-        self._trail_h.append((w.ped_x, w.ped_y))
-        del self._trail_r[:-60], self._trail_h[:-60]
         return {
             "robot": {"x": w.robot_x, "y": w.robot_y, "theta": w.robot_theta,
                       "radius": cfg.robot.radius, "v": w.robot_v},
@@ -409,6 +394,11 @@ class HRCrossingEnv(gym.Env):
             self._renderer = Renderer(self.render_mode, self.config.world.bounds,
                                       self.world.floor.walls,
                                       self.metadata["render_fps"])
+        # one trail point per rendered frame (render_state itself has no side effects)
+        w = self.world
+        self._trail_r.append((w.robot_x, w.robot_y))
+        self._trail_h.append((w.ped_x, w.ped_y))
+        del self._trail_r[:-60], self._trail_h[:-60]
         return self._renderer.render(self.render_state())
 
     def close(self):
@@ -430,19 +420,19 @@ HRCrossingEnv.__doc__ = (HRCrossingEnv.__doc__ or "") + "\n    **Observation lay
 _ALL6 = [0, 1, 2, 3, 4, 5]
 
 
-def _block_cholesky(C):
+def _block_cholesky(hv, pv, ph):
     """Cholesky factor of the environment's 6-input covariance, or None.
 
     The covariance built in :meth:`HRCrossingEnv._sense` is block-structured: independent
-    diagonal robot variances at (phi_R, x_R, y_R) = indices (0, 2, 3) and the tracker's
-    3x3 block at (phi_H, x_H, y_H) = (1, 4, 5). Its lower Cholesky factor in the paper's
-    order then has no fill-in across the blocks, which this writes out directly. Returns
-    None (use the general factorisation) unless every pivot is clearly positive.
+    robot variances ``hv`` (phi_R) and ``pv`` (x_R and y_R) at indices (0, 2, 3) and the
+    pedestrian's 3x3 block ``ph`` at (phi_H, x_H, y_H) = (1, 4, 5). Its lower Cholesky
+    factor in the paper's order then has no fill-in across the blocks, which this writes
+    out directly. Returns None (use the general factorisation) unless every pivot is
+    clearly positive.
     """
-    hv, ph00, pv = C[0][0], C[1][1], C[2][2]
-    ph10, ph11 = C[4][1], C[4][4]
-    ph20, ph21, ph22 = C[5][1], C[5][4], C[5][5]
-    if hv <= 0.0 or ph00 <= 0.0 or pv <= 0.0 or C[3][3] != pv:
+    ph00, ph10, ph11 = ph[0][0], ph[1][0], ph[1][1]
+    ph20, ph21, ph22 = ph[2][0], ph[2][1], ph[2][2]
+    if hv <= 0.0 or ph00 <= 0.0 or pv <= 0.0:
         return None
     l11 = math.sqrt(ph00)
     l41 = ph10 / l11
@@ -464,9 +454,3 @@ def _block_cholesky(C):
         [0.0, l41, 0.0, 0.0, l44, 0.0],
         [0.0, l51, 0.0, 0.0, l54, math.sqrt(b)],
     ]
-
-
-def _weights(n: int, params: dict):
-    c, wm, wc = sigma_weights(n, "merwe", params.get("alpha", DEFAULT_ALPHA),
-                              params.get("beta", DEFAULT_BETA), params.get("kappa", DEFAULT_KAPPA))
-    return float(c), float(wm[-1]), float(wc.sum())

@@ -61,17 +61,16 @@ def observation_names(observe_crossing: bool, crossing_covariance: bool) -> tupl
     return names
 
 
-def _clip(v: float) -> float:
-    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
-
-
 def crossing_features(
     valid: bool, xc: float, yc: float, pxx: float, pxy: float, pyy: float,
     s_r: float, s_h: float, t_r: float, t_h: float, risk: float,
     rx: float, ry: float, c: float, s: float, inv_d: float, inv_t: float, std_scale: float,
     with_cov: bool,
 ) -> list[float]:
-    """Entries 9-19 (module docstring) from the crossing estimate.
+    """Entries 9-19 (module docstring) from the crossing estimate, before clipping.
+
+    The caller clips the whole observation to [-1, 1] once (as float32, which preserves
+    the order, so it equals clipping each entry here).
 
     ``(rx, ry)`` is the robot's position and ``(c, s)`` the cosine and sine of its heading
     (the frame the features are expressed in).
@@ -83,12 +82,12 @@ def crossing_features(
         return out
     dx, dy = xc - rx, yc - ry
     out = [
-        _clip((c * dx + s * dy) * inv_d),
-        _clip((-s * dx + c * dy) * inv_d),
-        _clip(s_r * inv_d),
-        _clip(s_h * inv_d),
-        _clip(t_r * inv_t),
-        _clip(t_h * inv_t),
+        (c * dx + s * dy) * inv_d,
+        (-s * dx + c * dy) * inv_d,
+        s_r * inv_d,
+        s_h * inv_d,
+        t_r * inv_t,
+        t_h * inv_t,
         1.0,
     ]
     if with_cov:
@@ -100,5 +99,5 @@ def crossing_features(
         sx = math.sqrt(qxx) if qxx > 0.0 else 0.0
         sy = math.sqrt(qyy) if qyy > 0.0 else 0.0
         rho = qxy / (sx * sy) if sx > 0.0 and sy > 0.0 else 0.0
-        out += [sx / (sx + std_scale), sy / (sy + std_scale), _clip(rho), risk]
+        out += [sx / (sx + std_scale), sy / (sy + std_scale), rho, risk]
     return out

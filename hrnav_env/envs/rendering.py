@@ -232,6 +232,15 @@ def _finite(*values: Any) -> bool:
         return False
 
 
+def _pose(d: dict | None, heading_key: str) -> tuple[float, float, float] | None:
+    """``(x, y, heading)`` of a state entry such as ``robot_estimate``, or None if it is
+    missing or not finite."""
+    if d is None:
+        return None
+    pose = (d.get("x"), d.get("y"), d.get(heading_key))
+    return tuple(float(v) for v in pose) if _finite(*pose) else None
+
+
 # --- renderer -------------------------------------------------------------------------------
 class Renderer:
     """Draws ``HRCrossing-v0`` states with pygame.
@@ -452,6 +461,13 @@ class Renderer:
                 if r - k >= 1:
                     self._gfx.aacircle(surf, x, y, r - k, outline)
 
+    def _pose_ray(self, surf, color, pose, fallback) -> None:
+        """Dashed predicted straight path from ``pose`` (or ``fallback``, the true pose)."""
+        x, y, th = pose if pose is not None else fallback
+        if _finite(x, y, th):
+            self._dashed(surf, color, (x, y), (x + RAY_LENGTH * math.cos(th),
+                                               y + RAY_LENGTH * math.sin(th)), 0.35, 0.22)
+
     def _dashed(self, surf, color, p0: Point, p1: Point, dash_m: float, gap_m: float,
                 width: float = 2.0) -> None:
         """Dashed line between world points, clipped to the visible world rectangle."""
@@ -669,28 +685,16 @@ class Renderer:
         self._draw_trail(surf, st.get("trail_pedestrian") or (), VERMILLION)
 
         # predicted straight paths (from the estimates when the state carries them)
-        dash, gap = 0.35, 0.22
-        rest = st.get("robot_estimate")
-        if rest is not None and _finite(rest.get("x"), rest.get("y"), rest.get("theta")):
-            ox, oy, oth = float(rest["x"]), float(rest["y"]), float(rest["theta"])
-        else:
-            ox, oy, oth = rx, ry, rth
-        if _finite(ox, oy, oth):
-            self._dashed(surf, BLUE, (ox, oy), (ox + RAY_LENGTH * math.cos(oth),
-                                                oy + RAY_LENGTH * math.sin(oth)), dash, gap)
-        if est is not None and _finite(est["x"], est["y"], est["heading"]):
-            ex, ey, eth = float(est["x"]), float(est["y"]), float(est["heading"])
-        else:
-            ex, ey, eth = px, py, pth
-        if _finite(ex, ey, eth):
-            self._dashed(surf, VERMILLION, (ex, ey), (ex + RAY_LENGTH * math.cos(eth),
-                                                      ey + RAY_LENGTH * math.sin(eth)), dash, gap)
+        self._pose_ray(surf, BLUE, _pose(st.get("robot_estimate"), "theta"), (rx, ry, rth))
+        tracked = _pose(est, "heading")
+        self._pose_ray(surf, VERMILLION, tracked, (px, py, pth))
 
         self._draw_crossing(surf, st.get("crossing"))
 
         self._draw_agent(surf, px, py, pth, float(ped["radius"]), float(ped.get("speed", 0.0)),
                          VERMILLION)
-        if est is not None and _finite(ex, ey, eth):  # tracked pose, on top: outline only
+        if tracked is not None:  # tracked pose, on top: outline only
+            ex, ey, eth = tracked
             c = self._s(ex, ey)
             r = max(3.0, self._px(float(ped["radius"])))
             ghost = (130, 50, 0)

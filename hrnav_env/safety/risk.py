@@ -35,6 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..core._checks import check_positive
+
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
 
@@ -64,15 +66,11 @@ class RiskConfig:
     parallel_sin: float = 0.05
 
     def __post_init__(self):
-        for name in ("margin",):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"risk.{name} must be a finite number >= 0; got {v!r}")
+        check_positive(self.margin, "risk.margin", allow_zero=True)
         for name in ("v_min", "sigma_floor", "horizon"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"risk.{name} must be a finite number > 0; got {v!r}")
-        if not (0.0 <= self.parallel_sin < 1.0):
+            check_positive(getattr(self, name), f"risk.{name}")
+        if not (0.0 <= check_positive(self.parallel_sin, "risk.parallel_sin",
+                                      allow_zero=True) < 1.0):
             raise ValueError(f"risk.parallel_sin must be in [0, 1); got {self.parallel_sin!r}")
 
 
