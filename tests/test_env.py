@@ -177,6 +177,24 @@ def test_bad_actions_and_config():
         env.reset(seed=0, options={"scenario": "zigzag"})
 
 
+@pytest.mark.parametrize("kwargs, match", [
+    # the fast paths read parallel_tol directly: it must be checked at construction
+    ({"uncertainty": "linearization", "method_params": {"parallel_tol": float("nan")}},
+     "parallel_tol"),
+    ({"uncertainty": "sigma_point", "method_params": {"parallel_tol": -1.0}}, "parallel_tol"),
+    ({"uncertainty": "sigma_point", "method_params": {"kind": "julier", "parallel_tol": 2.0}},
+     "parallel_tol"),
+    # non-numbers are a ValueError naming the field, not a TypeError from math.isfinite
+    ({"risk": {"margin": "0.2"}}, r"risk\.margin"),
+    ({"reward": {"time": None}}, r"reward\.time"),
+    ({"observation": {"time_scale": "10"}}, r"observation\.time_scale"),
+    ({"estimator": {"min_speed": None}}, r"estimator\.min_speed"),
+])
+def test_bad_numbers_in_env_config_are_value_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        HRCrossingEnv(**kwargs)
+
+
 def test_config_object_and_overrides():
     cfg = HRCrossingConfig.from_kwargs(uncertainty="linearization",
                                        **{"pedestrian.heading_std": 0.2})
@@ -259,4 +277,5 @@ def test_structured_cholesky_equals_the_general_factor():
         cov[np.ix_([1, 4, 5], [1, 4, 5])] = ph
         rows = cov.tolist()
         general = fastpath._cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
-        np.testing.assert_allclose(_block_cholesky(float(hv), float(pv), ph.tolist()), general, rtol=1e-12, atol=1e-15)
+        block = _block_cholesky(float(hv), float(pv), ph.tolist())
+        np.testing.assert_allclose(block, general, rtol=1e-12, atol=1e-15)

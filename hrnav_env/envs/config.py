@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from ..core._checks import check_finite, check_positive
+from ..core._checks import check_finite, check_open_unit, check_positive
 from ..core.estimate import METHOD_PARAMS, METHODS
 from ..safety.risk import RiskConfig
 from ..world.config import (
@@ -80,6 +80,10 @@ class EstimatorConfig:
                 f"uncertainty={self.uncertainty!r}; allowed: "
                 f"{sorted(METHOD_PARAMS[self.uncertainty])}"
             )
+        if "parallel_tol" in self.method_params:
+            # the env's fast paths read it directly, so it is checked here, once
+            check_open_unit(self.method_params["parallel_tol"],
+                            "estimator.method_params['parallel_tol']")
         if self.tracker not in TRACKERS:
             raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got {self.tracker!r}")
         for name in ("tracker_heading_rate_std", "tracker_speed_rate_std", "min_speed"):
