@@ -109,6 +109,8 @@ def check_int(value, name: str, minimum: int) -> int:
 
 def _as_real(value) -> float:
     """``float(value)`` for a real number (or 0-d array); NaN for anything else, bools too."""
+    if type(value) is float:  # the common case, and on per-step paths: skip the ABC checks
+        return value
     if isinstance(value, bool) or not (
         isinstance(value, numbers.Real) or (isinstance(value, np.ndarray) and value.ndim == 0)
     ):
