@@ -50,6 +50,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 	$(BIN)/python benchmarks/bench_env.py
+	$(BIN)/python benchmarks/bench_world.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -37,10 +37,13 @@ from pathlib import Path
 import yaml
 
 from hrnav_env.cli import int_at_least
+from hrnav_env.core import METHODS
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
-UNCERTAINTIES = ("linearization", "sigma_point", "fuzzy_linearization", "fuzzy_sigma_point")
+#: Crossing-uncertainty methods of ``--uncertainty``: every method of hrnav_env.core but
+#: the Monte Carlo reference (tens of times slower per env step).
+UNCERTAINTIES = tuple(m for m in METHODS if m != "monte_carlo")
 DEFAULT_VARIANTS = ("naive", "risk_aware")
 ALL_VARIANTS = ("naive", "risk_aware", "lagrangian")
 REPO = Path(__file__).resolve().parent
@@ -151,12 +154,7 @@ def parse_variants(values: list[str] | None, parser: argparse.ArgumentParser) ->
 
 
 def default_run_dir(suffix: str = "") -> Path:
-    base = REPO / "runs" / (time.strftime("%Y%m%d-%H%M%S") + suffix)
-    path, k = base, 1
-    while path.exists():
-        k += 1
-        path = base.with_name(f"{base.name}-{k}")
-    return path
+    return _fresh(REPO / "runs" / (time.strftime("%Y%m%d-%H%M%S") + suffix))
 
 
 def versions() -> dict:
@@ -223,7 +221,7 @@ def evaluation_policies(models: dict, env_kwargs: dict, common_env: dict,
                         shield: float | None) -> dict:
     """``name -> (policy, env_kwargs, shield)``: the PPO models, the shielded naive model
     and the baselines (each on the smallest observation it needs plus ``common_env``)."""
-    from agents.baselines import GoToGoal, RiskYield, TTCYield
+    from agents.baselines import BASELINES
 
     policies: dict[str, tuple] = {}
     for v in ALL_VARIANTS:
@@ -231,26 +229,9 @@ def evaluation_policies(models: dict, env_kwargs: dict, common_env: dict,
             policies[v] = (models[v], dict(env_kwargs[v]), None)
     if "naive" in models and shield is not None:
         policies["naive_shield"] = (models["naive"], dict(env_kwargs["naive"]), float(shield))
-    for cls in (GoToGoal, TTCYield, RiskYield):
+    for cls in BASELINES.values():
         b = cls()
         policies[b.name] = (b, {**common_env, **b.env_kwargs()}, None)
-    for name, (pol, kw, _) in policies.items():
-        shape = getattr(getattr(pol, "observation_space", None), "shape", None)
-        if shape is not None:
-            from agents.ppo import check_env_kwargs
-
-            check_env_kwargs(kw)
-            import gymnasium as gym
-
-            import hrnav_env  # noqa: F401
-
-            env = gym.make("HRCrossing-v0", **kw)
-            n = env.observation_space.shape
-            env.close()
-            if tuple(shape) != tuple(n):
-                raise ValueError(f"model {name!r} expects observations of shape {tuple(shape)}"
-                                 f" but its evaluation env gives {tuple(n)} (env options "
-                                 f"{kw}); was it trained with other --env options?")
     return policies
 
 
@@ -549,7 +530,7 @@ def eval_only(args, variants: list[str] | None) -> int:
         evaluation.get("n_episodes", 500))
     if n_eval < 1:
         return error("--eval-only needs --eval-episodes >= 1")
-    models = load_models({v: p for v, p in paths.items()})
+    models = load_models(paths)
     if not models:
         return error(f"no models found in {source} for {', '.join(variants)}")
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -44,7 +44,8 @@ Command line (see ``python -m agents.evaluate --help``)::
 
 PPO names (``naive``, ``risk_aware``, ``lagrangian``, ``mean_only``, ``naive_shield``)
 load ``<models>/<name>.zip`` (``naive_shield``: ``naive.zip`` run under the shield at 0.2)
-with ``stable_baselines3.PPO.load``; missing files are skipped with a note.
+with :func:`agents.ppo.load_model` (``PPO.load`` on the CPU); missing or unloadable files
+are skipped with a note.
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .baselines import BASELINES
 
 #: First evaluation seed: episode ``i`` uses ``EVAL_SEED_START + i``. Training and tuning
 #: use seeds below this.
@@ -593,6 +596,15 @@ def evaluate_policies(
         reference = names[0]
     if reference not in specs:
         raise ValueError(f"reference {reference!r} is not one of the policies {names}")
+    # every policy's observation must fit its env: fail before any episode is run
+    for name, (policy, kwargs, shield) in specs.items():
+        env = make_env(kwargs, shield)
+        try:
+            _check_policy_obs(policy, env)
+        except ValueError as exc:
+            raise ValueError(f"policy {name!r}: {exc}") from None
+        finally:
+            env.close()
     results = {}
     # record a pool of candidate examples, keep the most telling n_trajectories of them
     pool = min(int(n_episodes), TRAJECTORY_POOL * int(n_trajectories))
@@ -1156,12 +1168,11 @@ PPO_POLICIES = {
     "mean_only": ("mean_only", None),
     "naive_shield": ("naive", 0.2),
 }
-#: Baseline policies of the command line: name -> (baselines class name, shield).
+#: Baseline policies of the command line: name -> (key of :data:`agents.baselines.BASELINES`,
+#: shield threshold).
 BASELINE_POLICIES = {
-    "goto": ("GoToGoal", None),
-    "ttc": ("TTCYield", None),
-    "risk_yield": ("RiskYield", None),
-    "goto_shield": ("GoToGoal", 0.2),
+    **{name: (name, None) for name in BASELINES},
+    "goto_shield": ("goto", 0.2),
 }
 DEFAULT_POLICIES = "goto,ttc,risk_yield,goto_shield,naive,risk_aware,lagrangian,naive_shield"
 
@@ -1184,8 +1195,8 @@ def build_policies(names: Sequence[str], models_dir: Path | str = "agents/pretra
     out = {}
     for name in names:
         if name in BASELINE_POLICIES:
-            cls_name, shield = BASELINE_POLICIES[name]
-            pol = getattr(baselines, cls_name)()
+            key, shield = BASELINE_POLICIES[name]
+            pol = BASELINES[key]()
             out[name] = (pol, pol.env_kwargs(), shield)
         elif name in PPO_POLICIES:
             stem, shield = PPO_POLICIES[name]
@@ -1193,13 +1204,12 @@ def build_policies(names: Sequence[str], models_dir: Path | str = "agents/pretra
             if not path.exists():
                 log(f"note: skipping {name!r}: no model at {path}")
                 continue
-            from stable_baselines3 import PPO
+            from .ppo import TrainingError, load_model
 
             try:
-                model = PPO.load(path, device="cpu")
-            except Exception as exc:  # corrupt / incompatible file: say so, go on
-                log(f"note: skipping {name!r}: cannot load {path}: {type(exc).__name__}: "
-                    f"{exc}")
+                model = load_model(path)
+            except TrainingError as exc:  # corrupt / incompatible file: say so, go on
+                log(f"note: skipping {name!r}: {exc}")
                 continue
             n_obs = int(model.observation_space.shape[0])
             mode = baselines.observation_mode(n_obs)
@@ -1211,21 +1221,24 @@ def build_policies(names: Sequence[str], models_dir: Path | str = "agents/pretra
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from hrnav_env.cli import int_at_least
+
     parser = argparse.ArgumentParser(
         prog="python -m agents.evaluate",
         description="Evaluate HRCrossing-v0 policies on fixed seeds (EVAL_SEED_START + i) "
                     "and write a report (Markdown table, JSON, plots).")
     parser.add_argument("--policies", default=DEFAULT_POLICIES,
                         help=f"comma-separated names (default: {DEFAULT_POLICIES})")
-    parser.add_argument("--episodes", type=int, default=500, help="episodes per policy")
+    parser.add_argument("--episodes", type=int_at_least(1), default=500,
+                        help="episodes per policy")
     parser.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
     parser.add_argument("--models", type=Path, default=Path("agents/pretrained"),
                         help="folder of PPO models <name>.zip")
     parser.add_argument("--reference", default=None,
                         help="policy for the paired tests (default: the first)")
-    parser.add_argument("--seed-start", type=int, default=EVAL_SEED_START)
-    parser.add_argument("--trajectories", type=int, default=3,
-                        help="example episodes plotted per policy")
+    parser.add_argument("--seed-start", type=int_at_least(0), default=EVAL_SEED_START)
+    parser.add_argument("--trajectories", type=int_at_least(0), default=None,
+                        help="example episodes plotted per policy (default 3)")
     parser.add_argument("--stochastic", action="store_true",
                         help="sample actions instead of deterministic ones")
     parser.add_argument("--sweep", action="store_true",
@@ -1236,6 +1249,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="sweep: uncertainty methods")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
     args = parser.parse_args(argv)
+    if args.sweep:
+        ignored = [opt for opt, given in (("--stochastic", args.stochastic),
+                                          ("--reference", args.reference is not None),
+                                          ("--trajectories", args.trajectories is not None))
+                   if given]
+        if ignored:
+            parser.error(f"--sweep does not use {', '.join(ignored)}")
 
     names = [n.strip() for n in args.policies.split(",") if n.strip()]
     try:
@@ -1255,8 +1275,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if reference is not None and reference not in policies:
             parser.error(f"--reference {reference!r} is not among the evaluated policies "
                          f"{list(policies)}")
+        n_traj = 3 if args.trajectories is None else args.trajectories
         res = evaluate_policies(policies, n_episodes=args.episodes, out_dir=args.out,
-                                reference=reference, n_trajectories=args.trajectories,
+                                reference=reference, n_trajectories=n_traj,
                                 progress=args.progress, seed_start=args.seed_start,
                                 deterministic=not args.stochastic)
     print(res["markdown"])

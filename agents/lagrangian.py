@@ -100,6 +100,29 @@ def dual_update(lam: float, mean_cost: float, budget: float, lr: float,
     return float(min(max(lam + lr * (mean_cost - budget), 0.0), lam_max))
 
 
+def check_lagrangian_params(cost_budget, lambda_init, lambda_lr, lambda_max,
+                            prefix: str = "") -> None:
+    """Raise ``ValueError`` unless the PPO-Lagrangian parameters are usable.
+
+    ``cost_budget`` and ``lambda_init`` must be finite numbers >= 0, ``lambda_lr`` and
+    ``lambda_max`` finite numbers > 0, and ``lambda_init <= lambda_max``. ``prefix`` is
+    put before each parameter name in the message (e.g. ``"lagrangian."`` for a config
+    section). The one rule set of :class:`LagrangianCallback` and of the training config
+    check (:func:`agents.ppo.validate_variant_config`).
+    """
+    for name, v, lo_ok in (("cost_budget", cost_budget, True),
+                           ("lambda_init", lambda_init, True),
+                           ("lambda_lr", lambda_lr, False),
+                           ("lambda_max", lambda_max, False)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v < 0 or (v == 0 and not lo_ok):
+            cond = ">= 0" if lo_ok else "> 0"
+            raise ValueError(f"{prefix}{name} must be a finite number {cond}; got {v!r}")
+    if lambda_init > lambda_max:
+        raise ValueError(f"{prefix}lambda_init ({lambda_init}) must be <= {prefix}lambda_max "
+                         f"({lambda_max})")
+
+
 class LagrangianCallback(EpisodeCostCallback):
     """Adapt the cost multiplier after every rollout and push it into the envs.
 
@@ -122,16 +145,7 @@ class LagrangianCallback(EpisodeCostCallback):
     def __init__(self, cost_budget: float, lambda_init: float = 0.0, lambda_lr: float = 0.05,
                  lambda_max: float = 10.0, verbose: int = 0):
         super().__init__(verbose)
-        for name, v, lo_ok in (("cost_budget", cost_budget, True),
-                               ("lambda_init", lambda_init, True),
-                               ("lambda_lr", lambda_lr, False),
-                               ("lambda_max", lambda_max, False)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v < 0 or (v == 0 and not lo_ok):
-                cond = ">= 0" if lo_ok else "> 0"
-                raise ValueError(f"{name} must be a finite number {cond}; got {v!r}")
-        if lambda_init > lambda_max:
-            raise ValueError(f"lambda_init ({lambda_init}) must be <= lambda_max ({lambda_max})")
+        check_lagrangian_params(cost_budget, lambda_init, lambda_lr, lambda_max)
         self.cost_budget = float(cost_budget)
         self.lam = float(lambda_init)
         self.lambda_lr = float(lambda_lr)
@@ -170,4 +184,4 @@ class LagrangianCallback(EpisodeCostCallback):
         self.logger.record("lagrangian/cost_budget", self.cost_budget)
 
 
-__all__ = ["EpisodeCostCallback", "LagrangianCallback", "dual_update"]
+__all__ = ["EpisodeCostCallback", "LagrangianCallback", "check_lagrangian_params", "dual_update"]

@@ -34,7 +34,6 @@ import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -54,9 +53,10 @@ from stable_baselines3.common.vec_env import (
     VecMonitor,
 )
 
-from hrnav_env.safety.wrappers import CostPenaltyReward
+from hrnav_env import CostPenaltyReward
 
-from .lagrangian import EpisodeCostCallback, LagrangianCallback
+from .evaluate import EVAL_SEED_START
+from .lagrangian import EpisodeCostCallback, LagrangianCallback, check_lagrangian_params
 
 #: Training variants, in the order they are trained.
 VARIANTS = ("naive", "risk_aware", "lagrangian")
@@ -64,8 +64,8 @@ VARIANTS = ("naive", "risk_aware", "lagrangian")
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "ppo.yaml"
 #: Env id for training envs: the ``module:`` prefix makes a subprocess import hrnav_env.
 TRAIN_ENV_ID = "hrnav_env:HRCrossing-v0"
-#: Training seeds must stay below this (the first evaluation seed).
-MAX_TRAIN_SEED = 1_000_000
+#: Training seeds must stay below this: the first evaluation seed (``EVAL_SEED_START``).
+MAX_TRAIN_SEED = EVAL_SEED_START
 
 #: Keys of a variant that are not PPO arguments.
 _RUN_KEYS = {"env_kwargs", "n_envs", "vec_env", "n_timesteps", "checkpoint_freq", "policy",
@@ -146,6 +146,12 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                 or v < 0:
             raise TrainingError(f"{variant}.{key} must be a finite number >= 0; got {v!r}")
+    if variant == "lagrangian":  # the rules LagrangianCallback enforces, checked up front
+        try:
+            check_lagrangian_params(vcfg["cost_budget"], vcfg["lambda_init"],
+                                    vcfg["lambda_lr"], vcfg["lambda_max"], prefix="lagrangian.")
+        except ValueError as exc:
+            raise TrainingError(str(exc)) from None
 
 
 def _variant_cfg(variant: str, cfg: dict) -> dict:
@@ -157,7 +163,7 @@ def _variant_cfg(variant: str, cfg: dict) -> dict:
 
 def check_env_kwargs(env_kwargs: dict) -> dict:
     """Build the env config once (fails early with the env's own message); returns it."""
-    from hrnav_env.envs.config import HRCrossingConfig
+    from hrnav_env import HRCrossingConfig
 
     kwargs = {k: v for k, v in env_kwargs.items() if k != "max_episode_steps"}
     try:
@@ -223,32 +229,23 @@ class TimedVecEnv(VecEnvWrapper):
         return out
 
 
-def build_vec_env(variant_cfg: dict, n_envs: int | None = None, seed: int = 0,
-                  variant: str | None = None, monitor_path: Path | str | None = None,
-                  vec_env: str | None = None, cost_lambda: float | None = None) -> VecEnv:
+def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
+                  monitor_path: Path | str | None = None,
+                  cost_lambda: float | None = None) -> VecEnv:
     """The training VecEnv of a variant: ``n_envs`` envs, timed, under ``VecMonitor``.
 
     ``VecMonitor`` makes SB3 log ``rollout/ep_rew_mean``, ``ep_len_mean`` and (from
     ``info["is_success"]``) ``rollout/success_rate``; with ``monitor_path`` it also writes
-    the episode CSV (reward, length, time, is_success, collision). The cost wrapper:
-    ``risk_aware`` gets ``cost_lambda`` from the config, ``lagrangian`` ``lambda_init``
-    (or ``cost_lambda`` if given, e.g. the multiplier of a resumed run); ``variant`` is
-    inferred from the config keys when not given. Env ``i`` is seeded ``seed + i``.
+    the episode CSV (reward, length, time, is_success, collision). Every env is wrapped in
+    ``CostPenaltyReward(lam=cost_lambda)`` unless ``cost_lambda`` is None (the naive
+    variant). Env ``i`` is seeded ``seed + i``; the caller checks the seeds
+    (:func:`check_seed`). The envs run in one process or in subprocesses as the config's
+    ``vec_env`` says.
     """
-    if variant is None:
-        variant = ("lagrangian" if "cost_budget" in variant_cfg
-                   else "risk_aware" if "cost_lambda" in variant_cfg else "naive")
-    n_envs = int(n_envs if n_envs is not None else variant_cfg["n_envs"])
-    check_seed(seed, n_envs)
-    if variant == "risk_aware":
-        lam = float(variant_cfg["cost_lambda"]) if cost_lambda is None else float(cost_lambda)
-    elif variant == "lagrangian":
-        lam = float(variant_cfg["lambda_init"]) if cost_lambda is None else float(cost_lambda)
-    else:
-        lam = None
-    kind = vec_env or variant_cfg.get("vec_env", "dummy")
+    lam = None if cost_lambda is None else float(cost_lambda)
+    kind = variant_cfg.get("vec_env", "dummy")
     fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam,
-                       ignore_sigint=kind == "subproc") for _ in range(n_envs)]
+                       ignore_sigint=kind == "subproc") for _ in range(int(n_envs))]
     venv = SubprocVecEnv(fns) if kind == "subproc" else DummyVecEnv(fns)
     venv.seed(int(seed))
     filename = str(monitor_path) if monitor_path is not None else None
@@ -490,10 +487,10 @@ def train_variant(
         raise TrainingError(f"unknown variant {variant!r}; choose from {list(VARIANTS)}")
     vcfg = _variant_cfg(variant, cfg)
     if n_envs is not None:
-        vcfg["n_envs"] = n_envs
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise TrainingError(f"n_envs must be an integer >= 1; got {n_envs!r}")
+        vcfg["n_envs"] = int(n_envs)
     n_envs = int(vcfg["n_envs"])
-    if isinstance(n_envs, bool) or n_envs < 1:
-        raise TrainingError(f"n_envs must be an integer >= 1; got {n_envs!r}")
     target = int(vcfg["n_timesteps"] if timesteps is None else timesteps)
     if target < 1:
         raise TrainingError(f"timesteps must be >= 1; got {target}")
@@ -530,7 +527,8 @@ def train_variant(
             log(f"[{variant}] warning: no saved multiplier next to {start_path}; restarting "
                 f"it at lambda_init={lam}")
 
-    env = build_vec_env(vcfg, n_envs, session_seed, variant=variant,
+    # session_seed + n_envs <= MAX_TRAIN_SEED by construction (_session_seed)
+    env = build_vec_env(vcfg, n_envs, session_seed,
                         monitor_path=vdir / f"session{len(sessions)}.monitor.csv", cost_lambda=lam)
     timed = find_timed(env)
     tb_dir = str(run_dir / "tb") if tensorboard and tensorboard_available() else None
@@ -675,12 +673,6 @@ def measure_env_speed(env_kwargs: dict | None = None, n_steps: int = 3000,
     env.close()
     return {"steps": n_steps, "step_time_s": t_step, "wall_clock_s": wall,
             "steps_per_s": n_steps / t_step, "us_per_step": 1e6 * t_step / n_steps}
-
-
-def model_info(path: Path | str) -> dict[str, Any]:
-    """Timesteps and observation size of a saved model (loads it)."""
-    m = load_model(path)
-    return {"num_timesteps": int(m.num_timesteps), "n_obs": int(m.observation_space.shape[0])}
 
 
 __all__ = [

@@ -17,16 +17,17 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _timing import median_time
+
 from hrnav_env.core import (
+    METHODS,
     crossing_point,
     estimate_crossing,
     fastpath,
@@ -44,22 +45,6 @@ def problems(n: int, n_inputs: int, rng: np.random.Generator):
     if n == 1:
         return mean[0], cov[0]
     return mean, cov
-
-
-def median_time(fn, repeats: int, min_time: float = 0.05) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` batches of enough calls."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    once = max(time.perf_counter() - t0, 1e-7)
-    inner = max(1, int(min_time / once))
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        samples.append((time.perf_counter() - t0) / inner)
-    return statistics.median(samples)
 
 
 def filterpy_reference(mean, cov, n_inputs):
@@ -84,8 +69,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sizes = [1, 100] if args.quick else [1, 100, 10_000, 1_000_000]
     repeats = 3 if args.quick else 7
-    methods = ["linearization", "sigma_point", "fuzzy_linearization", "fuzzy_sigma_point",
-               "monte_carlo"]
+    methods = list(METHODS)
     rng = np.random.default_rng(0)
     rows = []
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")

@@ -12,9 +12,7 @@ two circle bodies. Medians of per-call timings; ratios against CartPole in the s
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,23 +20,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import gymnasium as gym
+from _timing import per_call
 
-import hrnav_env  # noqa: F401
-
-METHODS = ["linearization", "sigma_point", "fuzzy_linearization", "fuzzy_sigma_point",
-           "monte_carlo"]
-
-
-def per_call(fn, n: int) -> float:
-    """Median seconds of ``fn()`` over ``n`` calls, timed in blocks of 50."""
-    block = 50
-    samples = []
-    for _ in range(max(1, n // block)):
-        t0 = time.perf_counter()
-        for _ in range(block):
-            fn()
-        samples.append((time.perf_counter() - t0) / block)
-    return statistics.median(samples)
+import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
+from hrnav_env.core import METHODS
 
 
 def time_env(env, steps: int, resets: int):

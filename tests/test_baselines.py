@@ -145,3 +145,16 @@ def test_yielding_collides_less_than_go_to_goal():
     assert sum(r.success for r in no_collision) >= 0.9 * len(no_collision)
     # yielding costs some time but reaches the goal
     assert sr["success"]["rate"] >= 0.9
+
+
+def test_hard_coded_scales_match_the_env_defaults():
+    from agents import baselines
+    from hrnav_env import HRCrossingConfig
+
+    cfg = HRCrossingConfig()
+    assert baselines.DISTANCE_SCALE == cfg.observation.distance_scale
+    assert baselines.TIME_SCALE == cfg.observation.time_scale
+    assert baselines.MAX_V == cfg.robot.max_v
+    assert baselines.MAX_OMEGA == cfg.robot.max_omega
+    # ped_vx, ped_vy are divided by max_v + the pedestrian's top walking speed
+    assert baselines.VELOCITY_SCALE == cfg.robot.max_v + cfg.pedestrian.speed_range[1]

@@ -269,3 +269,54 @@ def test_sweep_tiny(tmp_path):
     assert out["markdown"].count("\n") == 3
     for name in ("sweep.md", "sweep.json", "sweep.png"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+# -- observation check up front and the command line ---------------------------------------
+
+
+def test_evaluate_policies_checks_every_observation_before_any_episode():
+    calls = []
+
+    class Counting(GoToGoal):
+        def predict(self, *args, **kwargs):
+            calls.append(1)
+            return super().predict(*args, **kwargs)
+
+    class Naive:  # a model trained on the naive observation, evaluated on the full one
+        class observation_space:
+            shape = (9,)
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(2), state
+
+    with pytest.raises(ValueError, match=r"'naive'.*observe_crossing=False"):
+        evaluate_policies({"goto": Counting(), "naive": (Naive(), {}, None)}, n_episodes=2,
+                          progress=False)
+    assert calls == []  # the first policy did not run an episode
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--episodes", "0"], "--episodes"),
+    (["--episodes", "two"], "--episodes"),
+    (["--trajectories", "-1"], "--trajectories"),
+    (["--seed-start", "-5"], "--seed-start"),
+    (["--sweep", "--stochastic"], "--stochastic"),
+    (["--sweep", "--reference", "goto", "--trajectories", "2"], "--reference, --trajectories"),
+])
+def test_cli_rejects_bad_options(argv, message, capsys):
+    from agents.evaluate import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--policies", "goto", *argv])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_baseline_names():
+    from agents.evaluate import BASELINE_POLICIES, build_policies
+
+    pols = build_policies(list(BASELINE_POLICIES))
+    assert list(pols) == ["goto", "ttc", "risk_yield", "goto_shield"]
+    assert [type(p).__name__ for p, _, _ in pols.values()] == [
+        "GoToGoal", "TTCYield", "RiskYield", "GoToGoal"]
+    assert [sh for _, _, sh in pols.values()] == [None, None, None, 0.2]

@@ -120,3 +120,23 @@ def test_episode_costs_tracked_across_rollout_boundaries():
 def test_bad_parameters(kwargs):
     with pytest.raises(ValueError):
         LagrangianCallback(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"cost_budget": 1.0, "lambda_lr": 0.0},
+    {"cost_budget": 1.0, "lambda_max": 0.0, "lambda_init": 0.0},
+    {"cost_budget": 1.0, "lambda_init": 5.0, "lambda_max": 1.0},
+    {"cost_budget": float("inf")},
+    {"cost_budget": True},
+])
+def test_training_config_uses_the_callback_rules(kwargs):
+    from agents.ppo import TrainingError, load_config, validate_variant_config
+
+    section = load_config()["lagrangian"]
+    validate_variant_config("lagrangian", section)
+    LagrangianCallback(section["cost_budget"], section["lambda_init"], section["lambda_lr"],
+                       section["lambda_max"])
+    with pytest.raises(ValueError):
+        LagrangianCallback(**{"lambda_init": 0.0, **kwargs})
+    with pytest.raises(TrainingError):
+        validate_variant_config("lagrangian", {**section, "lambda_init": 0.0, **kwargs})

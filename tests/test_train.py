@@ -110,6 +110,23 @@ def test_bad_arguments(tmp_path, args, message):
     assert not run_dir.exists() or not any(run_dir.iterdir())
 
 
+@pytest.mark.parametrize("old, new, message", [
+    ("lambda_lr: 0.02", "lambda_lr: 0.0", "lambda_lr"),
+    ("lambda_init: 1.0", "lambda_init: 20.0", "lambda_max"),
+])
+def test_bad_lagrangian_config_is_refused_before_the_run_folder(tmp_path, old, new, message):
+    text = (REPO / "agents" / "configs" / "ppo.yaml").read_text()
+    assert text.count(old) == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace(old, new))
+    run_dir = tmp_path / "run"
+    res = run_train("--config", bad, "--variant", "lagrangian", "--run-dir", run_dir,
+                    "--no-progress", timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert message in res.stderr
+    assert not run_dir.exists()
+
+
 def test_existing_run_dir_without_resume_is_refused(tiny_run):
     run_dir, _ = tiny_run
     before = snapshot(run_dir)
@@ -269,6 +286,24 @@ def test_training_seeds_stay_below_evaluation_seeds():
         check_seed(EVAL_SEED_START - 4, 8)
     with pytest.raises(TrainingError):
         check_seed(-1)
+
+
+def test_evaluation_policies_names_and_order():
+    import importlib.util
+
+    from agents.baselines import GoToGoal
+
+    spec = importlib.util.spec_from_file_location("train_script", TRAIN)
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    naive = GoToGoal()  # stands in for a model: only its place in the table matters
+    pols = train.evaluation_policies({"naive": naive}, {"naive": {"observe_crossing": False}},
+                                     {"heading_std": 0.2}, 0.2)
+    assert list(pols) == ["naive", "naive_shield", "GoToGoal", "TTCYield", "RiskYield"]
+    assert pols["naive_shield"][2] == 0.2
+    assert pols["TTCYield"][1] == {"heading_std": 0.2, "crossing_covariance": False}
+    assert train.UNCERTAINTIES == ("linearization", "sigma_point", "fuzzy_linearization",
+                                   "fuzzy_sigma_point")
 
 
 # --------------------------------------------------------------------------------------
