@@ -1,4 +1,4 @@
-"""The crossing-time collision-risk model and the shield that uses it."""
+"""The arrival-time collision-risk model, its event, and the shield that uses it."""
 
 import itertools
 import math
@@ -8,73 +8,162 @@ import numpy as np
 import pytest
 
 import hrnav_env  # noqa: F401
-from hrnav_env.safety import RiskConfig, SafetyShield, collision_risk
+from hrnav_env.perception import ou_chord_variance, time_to_crossing
+from hrnav_env.safety import (
+    RiskConfig,
+    SafetyShield,
+    arrival_risk,
+    conflict_event,
+    conflict_probability,
+    robot_arrival,
+)
 
 CFG = RiskConfig()
+RADII = 0.6  # robot + pedestrian radius (defaults)
 
 
-def _geometry(phi_r, phi_h, s_r, s_h):
-    """Signed distances and sin of a crossing at the origin."""
-    return s_r, s_h, math.sin(phi_h - phi_r)
+def _risk(phi_r, phi_h, s_r, s_h, cov=(0.01, 0.0, 0.01), v_r=1.0, v_h=1.0, var_v=0.0,
+          cfg=CFG, v0=None):
+    """Risk of a crossing at the origin, each agent ``s`` before it along its heading."""
+    u_r = (math.cos(phi_r), math.sin(phi_r))
+    u_h = (math.cos(phi_h), math.sin(phi_h))
+    return arrival_risk(0.0, 0.0, *cov, phi_r, -s_r * u_r[0], -s_r * u_r[1],
+                        phi_h, -s_h * u_h[0], -s_h * u_h[1], v_r if v0 is None else v0, v_r,
+                        v_h, var_v, RADII, 1.0, cfg)
 
 
 def test_simultaneous_arrival_is_high_risk_and_decays_with_the_gap():
     # perpendicular paths, both 5 m from the crossing at 1 m/s: same arrival time
-    s_r, s_h, sin_a = _geometry(0.0, math.pi / 2, 5.0, 5.0)
-    cov = (0.01, 0.0, 0.01)
-    r_same, mu, sigma = collision_risk(s_r, s_h, sin_a, *cov, 0.0, math.pi / 2, 1.0, 1.0,
-                                       0.6, CFG)
-    assert r_same > 0.99 and abs(mu) < 1e-12
-    risks = [collision_risk(s_r + d, s_h, sin_a, *cov, 0.0, math.pi / 2, 1.0, 1.0, 0.6, CFG)[0]
-             for d in (0.0, 0.5, 1.0, 2.0, 4.0)]
+    res = _risk(0.0, math.pi / 2, 5.0, 5.0)
+    assert res.risk > 0.99 and abs(res.mu) < 1e-12 and res.applies
+    risks = [_risk(0.0, math.pi / 2, 5.0 + d, 5.0).risk for d in (0.0, 0.5, 1.0, 2.0, 4.0)]
     assert all(a >= b for a, b in itertools.pairwise(risks)) and risks[-1] < 1e-3
 
 
-def test_matches_monte_carlo_of_the_arrival_gap():
-    # oracle: sample the crossing point, compute each agent's arrival time along its path
+def test_window_is_the_exact_closest_approach_of_two_discs_on_lines():
+    # oracle: move two points along their lines at constant speed and find the smallest
+    # distance numerically; the conflict is |dt| < w exactly
+    rng = np.random.default_rng(1)
+    d = RADII + CFG.margin
+    for _ in range(30):
+        phi_r, phi_h = rng.uniform(-math.pi, math.pi, 2)
+        if abs(math.sin(phi_h - phi_r)) < 0.2:
+            continue
+        v_r, v_h = rng.uniform(0.3, 1.5, 2)
+        res = _risk(phi_r, phi_h, 6.0, 6.0, cov=(0.0, 0.0, 0.0), v_r=v_r, v_h=v_h)
+        for gap in (0.98 * res.window, 1.02 * res.window):
+            t = np.linspace(0.0, 30.0, 300_001)
+            # robot reaches the origin at 6 / v_r, the pedestrian ``gap`` earlier
+            t_r, t_h = 6.0 / v_r, 6.0 / v_r - gap
+            pr = np.outer(t - t_r, [v_r * math.cos(phi_r), v_r * math.sin(phi_r)])
+            ph = np.outer(t - t_h, [v_h * math.cos(phi_h), v_h * math.sin(phi_h)])
+            closest = np.min(np.hypot(*(pr - ph).T))
+            assert (closest < d) == (gap < res.window), (closest, d, gap, res.window)
+
+
+def test_matches_monte_carlo_of_the_arrival_gap_with_speed_uncertainty():
+    # oracle: sample the crossing point and the pedestrian's speed, compute each agent's
+    # arrival time along its path
     rng = np.random.default_rng(0)
-    phi_r, phi_h, v_r, v_h = 0.3, 2.0, 0.8, 1.3
+    # (first order in the speed: at a speed std of 0.05 m/s the skew of 1/v is negligible)
+    phi_r, phi_h, v_r, v_h, var_v = 0.3, 2.0, 0.8, 1.3, 0.0025
     u_r = np.array([math.cos(phi_r), math.sin(phi_r)])
     u_h = np.array([math.cos(phi_h), math.sin(phi_h)])
-    p_r, p_h = -4.0 * u_r, -5.5 * u_h  # crossing at the origin
     cov = np.array([[0.09, 0.03], [0.03, 0.05]])
     pts = rng.multivariate_normal([0.0, 0.0], cov, size=400_000)
-    dt = (pts - p_r) @ u_r / v_r - (pts - p_h) @ u_h / v_h
+    speeds = v_h + math.sqrt(var_v) * rng.standard_normal(len(pts))
+    p_r, p_h = -4.0 * u_r, -5.5 * u_h
+    dt = (pts - p_r) @ u_r / v_r - (pts - p_h) @ u_h / speeds
     cfg = RiskConfig(sigma_floor=1e-6)
-    d = 0.6 + cfg.margin
-    w = d * (1 / v_r + 1 / v_h)
-    mc = np.mean(np.abs(dt) < w)
-    risk, mu, sigma = collision_risk(4.0, 5.5, math.sin(phi_h - phi_r), cov[0, 0], cov[0, 1],
-                                     cov[1, 1], phi_r, phi_h, v_r, v_h, 0.6, cfg)
-    assert abs(mu - (4.0 / v_r - 5.5 / v_h)) < 1e-12
-    assert abs(sigma - dt.std()) < 0.01 * dt.std()
-    assert abs(risk - mc) < 0.005
+    res = _risk(phi_r, phi_h, 4.0, 5.5, cov=(0.09, 0.03, 0.05), v_r=v_r, v_h=v_h,
+                var_v=var_v, cfg=cfg)
+    assert abs(res.mu - (4.0 / v_r - 5.5 / v_h)) < 1e-12
+    assert abs(res.sigma - dt.std()) < 0.02 * dt.std()
+    assert abs(res.risk - np.mean(np.abs(dt) < res.window)) < 0.01
+    # the crossing covariance and the speed both widen the gap's distribution
+    assert res.var_crossing > 0.0 and res.var_speed > 0.0
 
 
-def test_uncertainty_raises_risk_outside_the_window():
-    args = (6.0, 3.0, 1.0, 0.0, math.pi / 2, 1.0, 1.0, 0.6, CFG)  # robot 3 s late
-    low = collision_risk(args[0], args[1], args[2], 0.001, 0.0, 0.001, *args[3:])[0]
-    high = collision_risk(args[0], args[1], args[2], 1.0, 0.0, 1.0, *args[3:])[0]
-    assert high > low
+def test_robot_arrival_matches_integrating_the_speed_ramp():
+    dt = 1e-4
+    for v0, vc, s in ((0.0, 1.0, 0.2), (0.0, 1.0, 3.0), (1.0, 0.4, 0.1), (1.0, 0.4, 2.0),
+                      (0.5, 0.5, 1.0)):
+        t = x = 0.0
+        v = v0
+        while x < s:
+            v = min(vc, v + dt) if vc > v else max(vc, v - dt)
+            x += v * dt
+            t += dt
+        t_model, v_model = robot_arrival(s, v0, vc, 1.0, 0.05)
+        assert t_model == pytest.approx(t, abs=2e-3) and v_model == pytest.approx(v, abs=2e-3)
+
+
+def test_ou_chord_variance_matches_simulated_walks():
+    # oracle: the world's exact OU discretisation; chord heading = mean heading over [0, t]
+    rng = np.random.default_rng(3)
+    sigma, tau, dt, n = 0.2, 1.0, 0.0025, 20_000
+    a = math.exp(-dt / tau)
+    e = sigma * rng.standard_normal(n)
+    e0 = e.copy()
+    total = np.zeros(n)
+    for k in range(1, 1601):
+        e_next = a * e + sigma * math.sqrt(1 - a * a) * rng.standard_normal(n)
+        total += 0.5 * (e + e_next) * dt  # trapezoid rule
+        e = e_next
+        if k in (80, 400, 1600):
+            t = k * dt
+            err = total / t - e0
+            assert ou_chord_variance(t, sigma, tau) == pytest.approx(err.var(), rel=0.06), t
+    # limits: zero at t = 0, random-walk chord for short look-aheads, sigma^2 for long ones
+    assert ou_chord_variance(0.0, sigma, tau) == 0.0
+    assert ou_chord_variance(1e-5, sigma, tau) == pytest.approx(2 * sigma**2 * 1e-5 / 3,
+                                                                rel=1e-3)
+    assert ou_chord_variance(1e4, sigma, tau) == pytest.approx(sigma**2, rel=1e-3)
+    # the series and the closed form agree where they meet
+    assert ou_chord_variance(0.999e-3, 1.0, 1.0) == pytest.approx(
+        ou_chord_variance(1.001e-3, 1.0, 1.0), rel=5e-3)
+
+
+def test_time_to_crossing_is_the_pedestrians_distance_over_its_speed():
+    # robot along +x from the origin, pedestrian 3 m below the x axis at x = 2 heading up
+    assert time_to_crossing(0.0, 0.0, 0.0, math.pi / 2, 2.0, -3.0, 1.5, 0.05) == \
+        pytest.approx(2.0)
+    assert time_to_crossing(0.0, 0.0, 0.0, -math.pi / 2, 2.0, -3.0, 1.5, 0.05) == 0.0  # behind
+    assert time_to_crossing(0.0, 0.0, 0.0, 0.0, 2.0, -3.0, 1.5, 0.05) == 0.0  # parallel
+
+
+def test_conflict_event_looks_at_this_and_later_steps_within_the_window():
+    gaps = [1.0, 1.0, 0.1, 1.0, 1.0, 1.0, 0.1]
+    assert conflict_event(gaps, 0.2) == [True] * 7
+    assert conflict_event(gaps, 0.2, 2) == [True, True, True, False, True, True, True]
+    assert conflict_event(gaps, 0.2, 0) == [False, False, True, False, False, False, True]
+    assert conflict_event([1.0, 0.5], 0.2) == [False, False]
+
+
+def test_conflict_probability_is_a_gaussian_interval():
+    assert conflict_probability(0.0, 1.0, 1.0) == pytest.approx(0.6826894921, abs=1e-9)
+    assert conflict_probability(5.0, 0.1, 1.0) == 0.0
+    assert conflict_probability(0.0, 1e-9, 1.0) == 1.0
 
 
 @pytest.mark.parametrize(
-    "s_r, s_h, sin_a, v_r",
+    "phi_h, s_r, s_h",
     [
-        (5.0, 5.0, 0.0, 1.0),  # parallel
-        (-2.0, 5.0, 1.0, 1.0),  # robot has cleared the crossing
-        (5.0, -2.0, 1.0, 1.0),  # pedestrian has cleared it
-        (50.0, 40.0, 1.0, 1.0),  # beyond the 10 s horizon
+        (0.01, 5.0, 5.0),  # (nearly) parallel
+        (math.pi / 2, -2.0, 5.0),  # robot has cleared the crossing
+        (math.pi / 2, 5.0, -2.0),  # pedestrian has cleared it
+        (math.pi / 2, 50.0, 40.0),  # beyond the 10 s horizon
     ],
 )
-def test_no_conflict_geometry_has_zero_risk(s_r, s_h, sin_a, v_r):
-    r, mu, sigma = collision_risk(s_r, s_h, sin_a, 0.1, 0.0, 0.1, 0.0, math.pi / 2, v_r, 1.0,
-                                  0.6, CFG)
-    assert r == 0.0
+def test_no_conflict_geometry_has_zero_risk(phi_h, s_r, s_h):
+    res = _risk(0.0, phi_h, s_r, s_h)
+    assert res.risk == 0.0 and not res.applies
 
 
 def test_bad_risk_config():
-    for kw in ({"margin": -1.0}, {"v_min": 0.0}, {"horizon": math.inf}, {"parallel_sin": 1.0}):
+    for kw in ({"margin": -1.0}, {"v_min": 0.0}, {"horizon": math.inf}, {"parallel_sin": 1.0},
+               {"sigma_floor": 1e-200}, {"sigma_floor": 0.0}, {"horizon": 1e300},
+               {"robot_heading_rate": -1.0}, {"margin": 10**400}, {"grow_to_arrival": "yes"}):
         with pytest.raises(ValueError, match=r"risk\."):
             RiskConfig(**kw)
 

@@ -642,6 +642,15 @@ class AgentTracker:
             raise ValueError("state_tuple needs a single agent (no batch)")
         return tuple(self._filter._mean.tolist())
 
+    def speed_and_variance(self) -> tuple[float, float]:
+        """The speed estimate (m/s) and its variance ((m/s)^2) as floats; single agent only."""
+        self._require()
+        if self._scalar:
+            return self._x[3], self._P[3][3]
+        if self.batch_shape != ():
+            raise ValueError("speed_and_variance needs a single agent (no batch)")
+        return float(self._filter._mean[3]), float(self._filter._cov[3, 3])
+
     # -- scalar fast path -------------------------------------------------------------------
 
     def _predict_fast(self, dt: float) -> None:

@@ -55,7 +55,10 @@ class EstimatorConfig:
     tracker_heading_rate_std : float
         Process noise of the tracker's heading random walk (rad/sqrt(s)).
     tracker_speed_rate_std : float
-        Process noise of the tracker's speed random walk (m/s/sqrt(s)).
+        Process noise of the tracker's speed random walk (m/s/sqrt(s)). Default 0.1, chosen
+        on the calibration-fit seeds so that the tracker's speed std matches its actual
+        error (0.082 vs 0.085 m/s, steps 5-15 of the default scenario); the earlier 0.3
+        doubled it, and the risk's speed term carries it (docs/calibration/report.md).
     min_speed : float
         Below this pedestrian speed (m/s, as tracked) the walking direction is
         meaningless and the crossing is reported invalid.
@@ -65,7 +68,7 @@ class EstimatorConfig:
     method_params: dict = field(default_factory=dict)
     tracker: str = "ukf"
     tracker_heading_rate_std: float = 0.3
-    tracker_speed_rate_std: float = 0.3
+    tracker_speed_rate_std: float = 0.1
     min_speed: float = 0.1
 
     def __post_init__(self):

@@ -8,7 +8,7 @@ sigma-point Kalman tracker) and the risk model (:mod:`hrnav_env.safety.risk`).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -18,7 +18,8 @@ from ..core import fastpath
 from ..core.estimate import _sigma_params, estimate_crossing
 from ..core.kalman import AgentTracker
 from ..core.sigma_points import point_weights
-from ..safety.risk import collision_risk
+from ..perception.arrival import grown_heading_variances, time_to_crossing
+from ..safety.risk import ConflictRisk, arrival_risk, robot_arrival, standing_risk
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
@@ -105,6 +106,10 @@ class HRCrossingEnv(gym.Env):
                 position_std_meas=max(cfg.sensor.position_std, 1e-6),
                 heading_walk_std=est.tracker_heading_rate_std,
                 speed_walk_std=est.tracker_speed_rate_std,
+                # prior on the unmeasured speed: the spread of the walking speeds the
+                # pedestrians are drawn from (uniform over speed_range), around its middle
+                speed_std0=max((cfg.pedestrian.speed_range[1] - cfg.pedestrian.speed_range[0])
+                               / math.sqrt(12.0), 0.05),
             )
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
@@ -116,6 +121,9 @@ class HRCrossingEnv(gym.Env):
         self._max_v, self._max_omega = r.max_v, r.max_omega
         self._max_wheel, self._goal_tol = r.max_wheel_speed, r.goal_tolerance
         self._v_min = cfg.risk.v_min
+        self._accel = r.max_wheel_accel
+        ped = cfg.pedestrian
+        self._walk = (ped.heading_std, ped.heading_tau)
         self._discomfort = cfg.discomfort_distance
         self._min_ped_speed = est.min_speed
         self._renderer = None
@@ -139,6 +147,7 @@ class HRCrossingEnv(gym.Env):
         self.scenario_spec = self.world.reset(self.np_random, scenario)
         self._steps = 0
         self._success = False
+        self._v_cmd = 0.0  # no command yet: the risk at reset is that of a standing robot
         w = self.world
         self._goal = w.robot_goal
         self._prev_goal_dist = w.robot_goal_distance
@@ -163,8 +172,11 @@ class HRCrossingEnv(gym.Env):
         a0, a1 = self._action(action)
         w = self.world
         if self._unicycle:
-            w.step(self._max_v * 0.5 * (a0 + 1.0), self._max_omega * a1)
+            self._v_cmd = self._max_v * 0.5 * (a0 + 1.0)
+            w.step(self._v_cmd, self._max_omega * a1)
         else:
+            # the forward speed the rim-speed targets amount to (the risk model's command)
+            self._v_cmd = min(abs(0.5 * self._max_wheel * (a0 + a1)), self._max_v)
             w.step_wheels(self._max_wheel * a0, self._max_wheel * a1)
         self._steps += 1
         if self._tracker is not None:
@@ -210,17 +222,23 @@ class HRCrossingEnv(gym.Env):
         return a0, a1
 
     def _sense(self) -> None:
-        """Robot odometry, tracked pedestrian, crossing estimate and risk for this step."""
+        """Robot odometry, tracked pedestrian, crossing estimate and risk for this step.
+
+        The input covariance is grown to the pedestrian's time to the crossing
+        (:mod:`hrnav_env.perception.arrival`) before the chosen method turns it into the
+        crossing covariance; the risk (:func:`hrnav_env.safety.risk.arrival_risk`) is that
+        of the robot holding its current command.
+        """
         w = self.world
         rng = self.np_random
         phr, xr, yr = w.robot_estimate(rng)
         if self._tracker is not None:
             (phh, xh, yh), ph = self._tracker.heading_position_cov_tuple()
-            vh = self._tracker.state_tuple()[3]
+            vh, var_v = self._tracker.speed_and_variance()
         else:
             phh, xh, yh = w.measure_pedestrian(rng)
             ph = self._sensor_cov
-            vh = w.ped_speed
+            vh, var_v = w.ped_speed, 0.0
         if vh < 0.0:
             # the tracker may let the speed dip below zero: walking backwards along phi is
             # walking forwards along phi + pi
@@ -228,8 +246,22 @@ class HRCrossingEnv(gym.Env):
             phh = phh + math.pi if phh <= 0.0 else phh - math.pi
         self._est_robot = (phr, xr, yr)
         self._est_ped = (phh, xh, yh, vh)
-        vr = abs(w.robot_v)
-        hv, pv = self._odom_var
+        self._var_v_ped = var_v
+        self._v_robot = vr = abs(w.robot_v)
+        risk_cfg = self.config.risk
+        v_min = self._v_min
+        vh_f = vh if vh > v_min else v_min
+        # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
+        t_look = 0.0
+        if risk_cfg.grow_to_arrival:
+            t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
+                                          risk_cfg.parallel_sin), risk_cfg.horizon)
+        self._ped_cov = ph
+        hv0, pv = self._odom_var
+        hv, phh_var = grown_heading_variances(t_look, hv0, ph[0][0], self._walk[0],
+                                              self._walk[1], risk_cfg.robot_heading_rate)
+        ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
+        self._lookahead = t_look
         # 6-input covariance, order (phi_R, phi_H, x_R, y_R, x_H, y_H): independent robot
         # (odometry) and pedestrian (tracker) blocks
         C = [
@@ -241,16 +273,16 @@ class HRCrossingEnv(gym.Env):
             [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
         ]
         m = (phr, phh, xr, yr, xh, yh)
-        res = self._estimate(m, C, hv, pv, ph)
-        xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = res
+        res = CrossingState._make(self._estimate(m, C, hv, pv, ph))
         walking = vh >= self._min_ped_speed
-        self._crossing = (xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid and walking)
-        v_min = self._v_min
-        # times to the crossing, speeds floored at the risk model's v_min
-        self._t_cross = (s_r / (vr if vr > v_min else v_min), s_h / (vh if vh > v_min else v_min))
-        # not gated by `valid`: an agent that has just passed the crossing point still
-        # occupies it; the risk model decides (zero once it is `d` past, or parallel)
-        self._risk = self.predicted_risk(vr)
+        self._crossing = res._replace(valid=res.valid and walking)
+        self._conflict = self._risk_terms(self._v_cmd)
+        self._risk = self._conflict.risk
+        if self._conflict.applies:
+            self._t_cross = (self._conflict.t_robot, self._conflict.t_human)
+        else:
+            t_r = robot_arrival(res.s_robot, vr, self._v_cmd, self._accel, v_min)[0]
+            self._t_cross = (t_r, res.s_human / vh_f)
 
     def _estimate(self, m, C, hv, pv, ph):
         method = self._method
@@ -275,18 +307,34 @@ class HRCrossingEnv(gym.Env):
                 float(est.s_human), float(est.sin_angle), bool(est.valid))
 
     def predicted_risk(self, v_robot: float) -> float:
-        """Risk of the current crossing estimate if the robot moved at ``v_robot`` (m/s).
+        """Risk of the current crossing estimate if the robot were commanded ``v_robot`` (m/s).
 
         Used by :class:`hrnav_env.safety.SafetyShield` to score candidate speeds; the
-        crossing estimate itself does not depend on the speed.
+        crossing estimate itself (grown over the pedestrian's look-ahead) does not depend
+        on the robot's speed.
         """
-        _, _, pxx, pxy, pyy, s_r, s_h, sin_a, _ = self._crossing
-        phr = self._est_robot[0]
-        phh, _, _, vh = self._est_ped
+        return self._risk_terms(abs(v_robot)).risk
+
+    def _risk_terms(self, v_cmd: float) -> ConflictRisk:
+        phr, xr, yr = self._est_robot
+        phh, xh, yh, vh = self._est_ped
         if vh < self._min_ped_speed:
-            return 0.0
-        return collision_risk(s_r, s_h, sin_a, pxx, pxy, pyy, phr, phh, abs(v_robot), vh,
-                              self._radius_sum, self.config.risk)[0]
+            # no walking direction, no crossing: the robot's path against a standing body
+            ph = self._ped_cov
+            return standing_risk(phr, xr, yr, self._odom_var[0], self._odom_var[1], xh, yh,
+                                 ((ph[1][1], ph[1][2]), (ph[2][1], ph[2][2])), self._v_robot,
+                                 v_cmd, self._radius_sum, self._accel, self.config.risk)
+        c = self._crossing
+        return arrival_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, phh, xh, yh,
+                            self._v_robot, v_cmd, vh, self._var_v_ped, self._radius_sum,
+                            self._accel, self.config.risk)
+
+    def estimate(self) -> StepEstimate:
+        """What the robot knows this step, named (:class:`StepEstimate`)."""
+        phh, xh, yh, vh = self._est_ped
+        return StepEstimate(self._est_robot, self._v_robot, self._v_cmd, self._odom_var,
+                            (phh, xh, yh), vh, self._var_v_ped, self._ped_cov,
+                            self._lookahead, self._crossing, self._conflict)
 
     def _observe(self) -> np.ndarray:
         w = self.world
@@ -418,6 +466,43 @@ HRCrossingEnv.__doc__ = (HRCrossingEnv.__doc__ or "") + "\n    **Observation lay
 
 
 _ALL6 = [0, 1, 2, 3, 4, 5]
+
+
+class StepEstimate(NamedTuple):
+    """What the robot knows at one step (rad, m, m/s; variances in squared units).
+
+    ``robot_pose`` and ``pedestrian_pose`` are ``(phi, x, y)`` estimates (odometry; tracker);
+    ``robot_var`` the odometry's ``(heading, position)`` variances and ``pedestrian_cov`` the
+    tracker's present ``(phi, x, y)`` covariance, before the growth to the arrival time
+    over ``lookahead`` seconds; ``crossing`` the estimate from the grown inputs and
+    ``conflict`` the risk with its terms.
+    """
+
+    robot_pose: tuple
+    robot_speed: float
+    commanded_speed: float
+    robot_var: tuple
+    pedestrian_pose: tuple
+    pedestrian_speed: float
+    pedestrian_speed_var: float
+    pedestrian_cov: tuple
+    lookahead: float
+    crossing: CrossingState
+    conflict: ConflictRisk
+
+
+class CrossingState(NamedTuple):
+    """One step's crossing estimate (m, m^2; ``s_*`` signed distances along the mean paths)."""
+
+    xc: float
+    yc: float
+    pxx: float
+    pxy: float
+    pyy: float
+    s_robot: float
+    s_human: float
+    sin_angle: float
+    valid: bool
 
 
 def _block_cholesky(hv, pv, ph):

@@ -1,6 +1,14 @@
 """Risk and safety: the collision-risk cost, the action shield, cost wrappers."""
 
-from .risk import RiskConfig, collision_risk
+from .risk import (
+    ConflictRisk,
+    RiskConfig,
+    arrival_risk,
+    conflict_event,
+    conflict_probability,
+    robot_arrival,
+    standing_risk,
+)
 
 
 def __getattr__(name):
@@ -16,5 +24,6 @@ def __getattr__(name):
     raise AttributeError(f"module 'hrnav_env.safety' has no attribute {name!r}")
 
 
-__all__ = ["CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper", "SafetyShield",
-           "collision_risk"]
+__all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
+           "SafetyShield", "arrival_risk", "conflict_event", "conflict_probability",
+           "robot_arrival", "standing_risk"]

@@ -1,39 +1,59 @@
 """Collision risk from a crossing-point estimate: the cost signal of ``HRCrossing-v0``.
 
-The model asks: *what is the probability that robot and human occupy the crossing at
-the same time?*
+The event
+---------
+The cost is a probability, so it is calibrated against one event, defined here and
+nowhere else (:func:`conflict_event`): **a conflict** is the robot's and the pedestrian's
+bodies coming within ``margin`` of each other (centre distance below
+``d = r_R + r_H + margin``) at this step or a later one. The model below predicts it
+assuming the robot *holds its current command* (drives on along its heading at the
+commanded speed) and the pedestrian walks on as its tracked state and its heading
+process say; ``python -m hrnav_env.calibration`` measures how well it does
+(docs/calibration/report.md).
 
-Each agent reaches the crossing ``x_c`` after ``t = (x_c - p) . u / v`` (distance along its
-heading over its speed). The arrival-time gap ``dt = t_R - t_H`` is, to first order in the
-crossing point,
+The model (arrival-time gap at the crossing)
+--------------------------------------------
+Each agent reaches the crossing ``x_c`` of the two paths after ``t_R`` (the robot: from its
+current speed ``v_0`` to the commanded ``v_c`` at the acceleration limit, then cruising,
+:func:`robot_arrival`) and ``t_H = s_H / v_H``, with ``s`` the signed distance along the
+agent's heading. For two discs on straight lines at constant speeds, the smallest centre
+distance is ``|dt| |sin theta| / |a|`` with ``dt = t_R - t_H`` the arrival-time gap,
+``theta`` the crossing angle and ``a = u_R / v_R - u_H / v_H`` (``u`` the headings, ``v_R``
+the robot's speed when it arrives), so the bodies come within ``d`` exactly when
 
-    dt ~ N(mu, sigma^2),   mu = s_R / v_R - s_H / v_H,
-    sigma^2 = a^T Sigma_c a + sigma_floor^2,   a = u_R / v_R - u_H / v_H,
+    |dt| < w,   w = d |a| / |sin theta|                         (exact window)
 
-with ``Sigma_c`` the crossing covariance (from any method of
-:func:`hrnav_env.core.estimate_crossing`) and ``sigma_floor`` a small floor that keeps the
-risk a smooth function when ``Sigma_c`` vanishes. Two discs of radii ``r_R, r_H`` moving
-through the crossing overlap in time when ``|dt| < w`` with the window
+To first order in the crossing point and the pedestrian's speed,
 
-    w = d (1 / v_R + 1 / v_H),   d = r_R + r_H + margin,
+    dt ~ N(mu, sigma^2),   mu = t_R(s_R) - s_H / v_H,
+    sigma^2 = a^T Sigma_c a + (s_H / v_H^2)^2 var(v_H) + sigma_floor^2,
 
-(each agent is within ``d`` of the crossing for ``2 d / v`` seconds). The risk is
+with ``(s_R, s_H)`` the method's crossing *mean* projected on both paths and ``Sigma_c`` its
+covariance: the paper's estimate (any method of :func:`hrnav_env.core.estimate_crossing`)
+of the inputs' uncertainty propagated **to the time of arrival**
+(:mod:`hrnav_env.perception.arrival`: the paper's moving case, Table 3, recomputed every
+step), and ``var(v_H)`` the tracker's speed variance. The risk is
 
     risk = P(|dt| < w) = Phi((w - mu) / sigma) - Phi((-w - mu) / sigma)   in [0, 1].
 
-Speeds are floored at ``v_min`` (a stopped robot far from the crossing arrives "late",
-one standing on it occupies it for a long window). The risk is 0 when the paths are
-(nearly) parallel, when an agent has already cleared the crossing (``s < -d``), or when
-the earlier arrival is beyond ``horizon`` seconds.
+It is 0 when the paths are (nearly) parallel, when an agent has already cleared the
+crossing (``s < -d``), or when the earlier arrival is beyond ``horizon`` seconds. A
+pedestrian who stands has no path: :func:`standing_risk` scores the robot's path against
+its body instead. :func:`conflict_probability` is the last formula alone, so the
+calibration study can score variants (a zero crossing covariance, the "mean only"
+baseline) from the same terms.
 
 Everything here works on plain floats (one problem per call, as the environment needs
-it every step) and imports only :mod:`math`.
+it every step) and uses only :mod:`math` (numpy for the config's type check).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
 
 from ..core._checks import check_positive
 
@@ -42,75 +62,232 @@ _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
 @dataclass(frozen=True)
 class RiskConfig:
-    """Parameters of the crossing-time collision-risk model (units in brackets).
+    """Parameters of the arrival-time collision-risk model (units in brackets).
 
     Attributes
     ----------
     margin : float
-        Extra clearance added to the sum of the radii [m]. Default 0.2.
+        Clearance between the bodies that counts as a conflict [m], in [0, 5]. Default 0.2.
     v_min : float
-        Speed floor for times to the crossing [m/s]. Default 0.1.
+        Speed floor for times to the crossing [m/s], in (0, 5]. Default 0.1.
     sigma_floor : float
-        Minimum std of the arrival-time gap [s]. Default 0.1.
+        Minimum std of the arrival-time gap [s], in [1e-6, 10]: the timing error left when
+        every input is known (the discrete control step, the bodies not being discs on
+        lines). Default 0.05.
     horizon : float
-        No risk when the earlier agent arrives later than this [s]. Default 10.
+        No risk when the earlier agent arrives later than this [s], in (0, 1000].
+        Default 10.
     parallel_sin : float
         No risk when ``|sin(crossing angle)|`` is below this (paths nearly parallel: the
-        crossing is ill-defined; proximity is covered by the discomfort cost). Default 0.05.
+        crossing is ill-defined; proximity is covered by the discomfort cost), in [0, 1).
+        Default 0.05.
+    robot_heading_rate : float
+        Growth of the robot's heading variance per second of look-ahead [rad^2/s], in
+        [0, 10]: how much the robot's own path may bend before the crossing (its
+        controller, odometry corrections). Default 0, fitted on calibration-fit seeds
+        only (``python -m hrnav_env.calibration --fit``; the fit's table is in
+        docs/calibration/report.md).
+    grow_to_arrival : bool
+        Grow the input uncertainty to the time of arrival before the crossing is
+        estimated (:mod:`hrnav_env.perception.arrival`). False gives the paper's static
+        estimate from the present uncertainty only (an ablation: overconfident, see the
+        calibration report). Default True.
     """
 
     margin: float = 0.2
     v_min: float = 0.1
-    sigma_floor: float = 0.1
+    sigma_floor: float = 0.05
     horizon: float = 10.0
     parallel_sin: float = 0.05
+    robot_heading_rate: float = 0.0
+    grow_to_arrival: bool = True
 
     def __post_init__(self):
-        check_positive(self.margin, "risk.margin", allow_zero=True)
-        for name in ("v_min", "sigma_floor", "horizon"):
-            check_positive(getattr(self, name), f"risk.{name}")
-        if not (0.0 <= check_positive(self.parallel_sin, "risk.parallel_sin",
-                                      allow_zero=True) < 1.0):
-            raise ValueError(f"risk.parallel_sin must be in [0, 1); got {self.parallel_sin!r}")
+        _bounded(self.margin, "risk.margin", 0.0, 5.0)
+        _bounded(self.v_min, "risk.v_min", 0.0, 5.0, open_lo=True)
+        _bounded(self.sigma_floor, "risk.sigma_floor", 1e-6, 10.0)
+        _bounded(self.horizon, "risk.horizon", 0.0, 1000.0, open_lo=True)
+        _bounded(self.parallel_sin, "risk.parallel_sin", 0.0, 1.0, open_hi=True)
+        _bounded(self.robot_heading_rate, "risk.robot_heading_rate", 0.0, 10.0)
+        if not isinstance(self.grow_to_arrival, (bool, np.bool_)):
+            raise ValueError(f"risk.grow_to_arrival must be True or False; got "
+                             f"{self.grow_to_arrival!r}")
 
 
-def collision_risk(
-    s_robot: float,
-    s_human: float,
-    sin_angle: float,
-    cov_xx: float,
-    cov_xy: float,
-    cov_yy: float,
-    phi_robot: float,
-    phi_human: float,
-    v_robot: float,
-    v_human: float,
-    radius_sum: float,
-    cfg: RiskConfig,
-) -> tuple[float, float, float]:
-    """Probability that both agents occupy the crossing together (module docstring).
+def _bounded(value, name: str, lo: float, hi: float, *, open_lo: bool = False,
+             open_hi: bool = False) -> float:
+    """``value`` as a float in the interval, or a ValueError naming ``name`` and the range."""
+    try:
+        v = check_positive(value, name, allow_zero=True)
+    except OverflowError:  # an integer beyond float range
+        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}]; got {value!r}") from None
+    if (v < lo or (open_lo and v == lo)) or (v > hi or (open_hi and v == hi)):
+        lb, rb = "(" if open_lo else "[", ")" if open_hi else "]"
+        raise ValueError(f"{name} must be in {lb}{lo:g}, {hi:g}{rb}; got {value!r}")
+    return v
 
-    ``s_robot, s_human`` are the signed distances to the crossing (m), ``cov_*`` the
-    crossing covariance entries (m^2), ``phi_*`` the headings (rad), ``v_*`` the speeds
-    (m/s), ``radius_sum = r_R + r_H`` (m). Returns ``(risk, mu, sigma)`` with ``mu`` and
-    ``sigma`` the mean and std of the arrival-time gap ``t_R - t_H`` (s); ``risk`` is 0
-    (and ``mu = sigma = 0``) where the model does not apply.
+
+class ConflictRisk(NamedTuple):
+    """One step's risk and the terms it is made of (module docstring).
+
+    ``risk`` in [0, 1]; ``mu``/``sigma`` mean and std of the arrival-time gap (s);
+    ``window`` the exact half-width ``w`` (s); ``var_crossing = a^T Sigma_c a`` and
+    ``var_speed`` the crossing's and the pedestrian speed's parts of ``sigma^2`` (s^2);
+    ``t_robot``/``t_human`` the arrival times (s) and ``v_arrival`` the robot's speed when
+    it arrives (m/s). ``applies`` is False (and all terms 0) where the model gives no risk.
+    For a standing pedestrian (:func:`standing_risk`) ``standing`` is True and ``mu``,
+    ``sigma``, ``window`` are the lateral offset of the pedestrian from the robot's path,
+    its std and the clearance ``d`` (m), ``var_crossing`` its variance (m^2).
     """
-    d = radius_sum + cfg.margin
-    if abs(sin_angle) < cfg.parallel_sin or s_robot < -d or s_human < -d:
-        return 0.0, 0.0, 0.0
-    vr = v_robot if v_robot > cfg.v_min else cfg.v_min
-    vh = v_human if v_human > cfg.v_min else cfg.v_min
-    t_r = s_robot / vr
-    t_h = s_human / vh
-    if min(t_r, t_h) > cfg.horizon:
-        return 0.0, 0.0, 0.0
-    ax = math.cos(phi_robot) / vr - math.cos(phi_human) / vh
-    ay = math.sin(phi_robot) / vr - math.sin(phi_human) / vh
-    var = ax * ax * cov_xx + 2.0 * ax * ay * cov_xy + ay * ay * cov_yy
-    sigma = math.sqrt(max(var, 0.0) + cfg.sigma_floor * cfg.sigma_floor)
-    mu = t_r - t_h
-    w = d * (1.0 / vr + 1.0 / vh)
+
+    risk: float
+    mu: float
+    sigma: float
+    window: float
+    var_crossing: float
+    var_speed: float
+    t_robot: float
+    t_human: float
+    v_arrival: float
+    applies: bool
+    standing: bool = False
+
+
+NO_RISK = ConflictRisk(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+
+
+def robot_arrival(s: float, v0: float, v_cmd: float, accel: float,
+                  v_min: float) -> tuple[float, float]:
+    """Time (s) for the robot to cover ``s`` metres, and its speed then (m/s).
+
+    The robot goes from its speed ``v0`` to the commanded ``v_cmd`` (floored at ``v_min``) at
+    ``accel`` (m/s^2, up or down), then cruises (the floor keeps a stopped robot's time
+    finite: it "arrives" late). ``s <= 0`` (the crossing is behind) gives
+    ``s / max(v0, v_min)`` (<= 0) at the current speed.
+    """
+    vc = v_cmd if v_cmd > v_min else v_min
+    if s <= 0.0:
+        return s / (v0 if v0 > v_min else v_min), (v0 if v0 > v_min else v_min)
+    v0 = v0 if v0 > 0.0 else 0.0  # the ramp starts from the true speed, even from rest
+    dv = vc - v0
+    d_ramp = abs(vc * vc - v0 * v0) / (2.0 * accel)
+    if s >= d_ramp:
+        return abs(dv) / accel + (s - d_ramp) / vc, vc
+    if dv > 0.0:  # still speeding up when it arrives
+        v = math.sqrt(v0 * v0 + 2.0 * accel * s)
+        return (v - v0) / accel, v
+    v = math.sqrt(max(v0 * v0 - 2.0 * accel * s, vc * vc))  # still slowing down
+    return (v0 - v) / accel, v
+
+
+def conflict_probability(mu: float, sigma: float, window: float) -> float:
+    """``P(|dt| < window)`` for ``dt ~ N(mu, sigma^2)``, ``sigma > 0`` (module docstring)."""
     k = _SQRT1_2 / sigma
-    risk = 0.5 * (math.erf((w - mu) * k) - math.erf((-w - mu) * k))
-    return min(1.0, max(0.0, risk)), mu, sigma
+    p = 0.5 * (math.erf((window - mu) * k) - math.erf((-window - mu) * k))
+    return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
+
+
+def arrival_risk(
+    xc: float, yc: float, cov_xx: float, cov_xy: float, cov_yy: float,
+    phi_robot: float, x_robot: float, y_robot: float,
+    phi_human: float, x_human: float, y_human: float,
+    v0_robot: float, v_cmd: float, v_human: float, var_v_human: float,
+    radius_sum: float, accel: float, cfg: RiskConfig,
+) -> ConflictRisk:
+    """Probability that the bodies come within ``cfg.margin`` (module docstring).
+
+    ``(xc, yc)`` and ``cov_*`` are the crossing mean and covariance (m, m^2) by the chosen
+    method; ``phi_*, x_*, y_*`` the agents' estimated poses (rad, m); ``v0_robot`` the
+    robot's present and ``v_cmd`` its commanded speed (m/s), ``accel`` its acceleration
+    limit (m/s^2); ``v_human`` the pedestrian's speed and ``var_v_human`` its variance
+    ((m/s)^2); ``radius_sum = r_R + r_H`` (m).
+    """
+    cr, sr = math.cos(phi_robot), math.sin(phi_robot)
+    ch, sh = math.cos(phi_human), math.sin(phi_human)
+    sin_a = cr * sh - sr * ch
+    d = radius_sum + cfg.margin
+    s_r = (xc - x_robot) * cr + (yc - y_robot) * sr
+    s_h = (xc - x_human) * ch + (yc - y_human) * sh
+    if abs(sin_a) < cfg.parallel_sin or s_r < -d or s_h < -d:
+        return NO_RISK
+    v_min = cfg.v_min
+    vh = v_human if v_human > v_min else v_min
+    t_r, vr = robot_arrival(s_r, v0_robot, v_cmd, accel, v_min)
+    t_h = s_h / vh
+    if (t_r if t_r < t_h else t_h) > cfg.horizon:
+        return NO_RISK
+    ax = cr / vr - ch / vh
+    ay = sr / vr - sh / vh
+    var_c = ax * ax * cov_xx + 2.0 * ax * ay * cov_xy + ay * ay * cov_yy
+    var_c = var_c if var_c > 0.0 else 0.0
+    g = s_h / (vh * vh)
+    var_v = g * g * var_v_human
+    floor = cfg.sigma_floor
+    sigma = math.sqrt(var_c + var_v + floor * floor)
+    mu = t_r - t_h
+    # |v_R u_R - v_H u_H| / (v_R v_H) = |u_R / v_H - u_H / v_R| has the norm of ``a``
+    # (both squared are 1/v_R^2 + 1/v_H^2 - 2 cos(theta) / (v_R v_H)): the exact window
+    w = d * math.hypot(ax, ay) / abs(sin_a)
+    return ConflictRisk(conflict_probability(mu, sigma, w), mu, sigma, w, var_c, var_v,
+                        t_r, t_h, vr, True)
+
+
+def standing_risk(
+    phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
+    var_pos_robot: float, x_human: float, y_human: float, cov_pos_human,
+    v0_robot: float, v_cmd: float, radius_sum: float, accel: float, cfg: RiskConfig,
+) -> ConflictRisk:
+    """Probability that the robot, holding its command, passes within ``margin`` of a
+    pedestrian who stands (tracked speed below the walking threshold).
+
+    A standing pedestrian has no path and so no crossing: the conflict is the robot's
+    straight path passing within ``d = r_R + r_H + margin`` of it. With ``s`` the
+    pedestrian's distance along the robot's heading and ``e`` its lateral offset,
+    ``e ~ N(e, n^T Sigma_H n + s^2 var(phi_R) + var(p_R) + (sigma_floor v)^2)`` (``n`` the
+    robot's left normal, ``Sigma_H`` the tracked position covariance ``cov_pos_human``
+    (2x2 nested sequence), the last term the risk's timing floor at the robot's speed),
+    and the risk is ``P(|e| < d)``; 0 once the pedestrian is more than ``d`` behind the
+    robot or the robot needs longer than ``horizon`` to come level with it.
+    """
+    c, s_ = math.cos(phi_robot), math.sin(phi_robot)
+    dx, dy = x_human - x_robot, y_human - y_robot
+    s = dx * c + dy * s_
+    d = radius_sum + cfg.margin
+    if s < -d:
+        return NO_RISK
+    t, v = robot_arrival(s - d, v0_robot, v_cmd, accel, cfg.v_min)
+    if t > cfg.horizon:
+        return NO_RISK
+    e = -dx * s_ + dy * c
+    (sxx, sxy), (_, syy) = cov_pos_human
+    var = (s_ * s_ * sxx - 2.0 * s_ * c * sxy + c * c * syy + s * s * var_phi_robot
+           + var_pos_robot)
+    floor = cfg.sigma_floor * v
+    sigma = math.sqrt((var if var > 0.0 else 0.0) + floor * floor)
+    return ConflictRisk(conflict_probability(e, sigma, d), e, sigma, d, var, 0.0, t, 0.0, v,
+                        True, True)
+
+
+def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list[bool]:
+    """The event the risk is calibrated against, for every step of one episode.
+
+    ``gaps[k]`` is the gap between the bodies (centre distance minus ``r_R + r_H``, m)
+    after step ``k`` (``k = 0`` the reset). Step ``k``'s event is True when the gap is
+    below ``margin`` at that step or one of the next ``window_steps`` steps of the
+    episode, ``k <= j <= k + window_steps`` (all later steps if None). The present step
+    counts because the cost covers a conflict under way (both bodies at the crossing
+    now); a collision, which ends an episode, has a gap <= 0 and counts. The calibration
+    study uses the risk's ``horizon`` as the window: the model predicts conflicts whose
+    first arrival is within it, and a much later encounter (a robot that has missed its
+    goal meeting the pedestrian again) is another event. An episode cut by its time limit
+    leaves the last steps' events unknown; :mod:`hrnav_env.calibration` drops them.
+    """
+    n = len(gaps)
+    below = [g < margin for g in gaps]
+    out = [False] * n
+    nxt = math.inf  # index of the nearest step j >= k with a gap below the margin
+    for k in range(n - 1, -1, -1):
+        if below[k]:
+            nxt = k
+        out[k] = nxt != math.inf and (window_steps is None or nxt - k <= window_steps)
+    return out

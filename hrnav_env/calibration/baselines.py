@@ -1,0 +1,66 @@
+"""Baseline predictions scored on the same steps as the risk model (no second rollout).
+
+* **mean only** -- the risk model's formula with the crossing covariance set to zero:
+  ``P(|dt| < w)`` with ``sigma^2 = var_speed + sigma_floor^2`` (the crossing *mean* still
+  drives ``mu``). For the crossing point: the mean with a zero covariance.
+* **constant velocity** -- the usual tracker-only predictor: both agents keep their present
+  velocity (the robot its heading and commanded speed, the pedestrian its tracked heading
+  and speed), the pedestrian's present state drawn from the tracker's Gaussian; the risk
+  is the fraction of draws whose closest approach within the horizon is below
+  ``d = r_R + r_H + margin``. No crossing point, no growth of the uncertainty.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..safety.risk import conflict_probability
+
+
+def mean_only_risk(r, sigma_floor: float) -> np.ndarray:
+    """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`."""
+    out = np.zeros(r.n)
+    for i in np.nonzero(r["applies"])[0]:
+        sigma = math.sqrt(r["var_speed"][i] + sigma_floor * sigma_floor)
+        out[i] = conflict_probability(r["mu"][i], sigma, r["window"][i])
+    return out
+
+
+def constant_velocity_risk(r, d: float, horizon: float, n_draws: int = 256,
+                           seed: int = 0) -> np.ndarray:
+    """Constant-velocity risk (module docstring), ``n_draws`` tracker draws per step."""
+    n = r.n
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    rng = np.random.default_rng(seed)
+    chunk = max(1, 200_000 // n_draws)
+    for lo in range(0, n, chunk):
+        sl = slice(lo, min(n, lo + chunk))
+        m = sl.stop - sl.start
+        cov = r["ped_cov"][sl]
+        # pedestrian (phi, x, y) draws from the tracker; speed from its own variance
+        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(3))
+        z = rng.standard_normal((m, n_draws, 3))
+        draw = np.einsum("mij,mkj->mki", chol, z)
+        phi = r["ped_phi"][sl, None] + draw[..., 0]
+        xh = r["ped_x"][sl, None] + draw[..., 1]
+        yh = r["ped_y"][sl, None] + draw[..., 2]
+        vh = r["ped_v"][sl, None] + np.sqrt(r["ped_var_v"][sl])[:, None] * rng.standard_normal(
+            (m, n_draws))
+        vr = r["v_cmd"][sl, None]
+        ux, uy = np.cos(r["robot_phi"][sl])[:, None], np.sin(r["robot_phi"][sl])[:, None]
+        # relative position and velocity, pedestrian minus robot
+        px = xh - r["robot_x"][sl, None]
+        py = yh - r["robot_y"][sl, None]
+        wx = vh * np.cos(phi) - vr * ux
+        wy = vh * np.sin(phi) - vr * uy
+        w2 = wx * wx + wy * wy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(w2 > 1e-12, -(px * wx + py * wy) / w2, 0.0)
+        t = np.clip(t, 0.0, horizon)
+        dx, dy = px + wx * t, py + wy * t
+        out[sl] = np.mean(dx * dx + dy * dy < d * d, axis=1)
+    return out

@@ -1,0 +1,424 @@
+"""The calibration study's runs, summaries, report and command line.
+
+``python -m hrnav_env.calibration --episodes N --out DIR [--json] [--fit]`` writes
+``DIR/report.md`` (tables, targets, reliability diagram), ``DIR/report.json`` (``--json``)
+and ``DIR/reliability.png``, ``DIR/coverage.png``. The study has three parts, all on the
+held-out seeds :data:`~hrnav_env.calibration.study.TEST_SEED_START` + i:
+
+* **primary** -- the default scenario (``crossing``) at the default pedestrian heading noise
+  (0.1 rad), all non-reactive policies pooled, every method, the baselines (mean only,
+  constant velocity) and the static ablation (``risk.grow_to_arrival=False``: the paper's
+  crossing covariance from the present uncertainty). The issue's targets are checked here.
+* **noise** -- heading noise 0.02-0.3 rad, ``go_to_goal``, every method;
+* **scenarios** -- the other scenarios at 0.1 rad, ``go_to_goal``, two methods.
+
+``--fit`` first fits the risk model's one free parameter, ``risk.robot_heading_rate``, on
+the separate fit seeds (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) by the
+crossing points' mean Gaussian NLL, and reports the table; the default in
+:class:`hrnav_env.safety.risk.RiskConfig` is the value it chose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..cli import int_at_least
+from ..safety.risk import RiskConfig
+from .baselines import constant_velocity_risk, mean_only_risk
+from .metrics import summarize_crossing, summarize_probabilities
+from .study import FIT_SEED_START, POLICIES, TEST_SEED_START, Condition, rollout
+
+#: Study methods: name -> (env ``uncertainty``, ``method_params``).
+METHODS = {
+    "linearization": ("linearization", {}),
+    "sigma_point": ("sigma_point", {}),
+    "julier": ("sigma_point", {"kind": "julier"}),
+    "fuzzy_linearization": ("fuzzy_linearization", {}),
+    "fuzzy_sigma_point": ("fuzzy_sigma_point", {}),
+    "monte_carlo": ("monte_carlo", {"n_samples": 2000}),
+}
+#: The static ablation: the paper's covariance from the present uncertainty only.
+STATIC = "sigma_point_static"
+PRIMARY = Condition("crossing", 0.1, "go_to_goal")
+NOISE_LEVELS = (0.02, 0.05, 0.1, 0.2, 0.3)
+OTHER_SCENARIOS = ("head_on", "random", "paper")
+FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
+
+#: The issue's targets on the primary set (sigma points, the env's default method).
+TARGETS = {
+    "ece": 0.03, "max_bin_gap": 0.08, "auroc": 0.92, "brier_ratio": 0.85,
+    "coverage_2sigma": (0.825, 0.905),
+}
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What the study runs; see the module docstring. ``episodes`` per condition."""
+
+    episodes: int = 300
+    methods: tuple = tuple(METHODS)
+    noise_levels: tuple = NOISE_LEVELS
+    scenarios: tuple = OTHER_SCENARIOS
+    seed_start: int = TEST_SEED_START
+    workers: int = 2
+
+    def __post_init__(self):
+        if not isinstance(self.episodes, int) or isinstance(self.episodes, bool) \
+                or self.episodes < 1:
+            raise ValueError(f"episodes must be an integer >= 1; got {self.episodes!r}")
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise ValueError(f"methods must be a non-empty subset of {sorted(METHODS)}; "
+                             f"got {list(self.methods)!r}")
+
+
+def _job(args):
+    cond, method, seeds, env_kwargs = args
+    if method == STATIC:
+        uncertainty, params = "sigma_point", {}
+        env_kwargs = {**env_kwargs, "risk": {**env_kwargs.get("risk", {}),
+                                             "grow_to_arrival": False}}
+    else:
+        uncertainty, params = METHODS[method]
+    r = rollout(cond, uncertainty, seeds, env_kwargs=env_kwargs, method_params=params)
+    r.method = method
+    return r
+
+
+def _run(jobs, workers: int):
+    if workers <= 1 or len(jobs) == 1:
+        return [_job(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(_job, jobs))
+
+
+def _pool(rolls):
+    """Concatenate the records of several rollouts (episodes renumbered apart)."""
+    data, offset = {}, 0
+    for r in rolls:
+        for k, v in r.data.items():
+            v = v + offset if k == "episode" else v
+            data.setdefault(k, []).append(v)
+        offset += r.episodes
+    merged = type(rolls[0])(rolls[0].condition, rolls[0].method)
+    merged.data = {k: np.concatenate(v) for k, v in data.items()}
+    merged.episodes = offset
+    merged.collisions = sum(r.collisions for r in rolls)
+    return merged
+
+
+def score(r, p=None, crossing: bool = True) -> dict:
+    """Probability and crossing metrics of one pooled rollout (``p`` overrides the cost)."""
+    known = r["known"]
+    p = r["cost"] if p is None else p
+    out = {"probability": summarize_probabilities(p[known], r["event"][known].astype(float),
+                                                  groups=r["episode"][known])}
+    if crossing:
+        h = known & r["valid"] & r["has_real"]
+        x = np.stack([r["real_x"][h], r["real_y"][h]], axis=1)
+        mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
+        cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
+                        np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
+        out["crossing"] = summarize_crossing(x, mean, cov) if h.any() else None
+    out["episodes"] = r.episodes
+    out["collision_rate"] = r.collisions / max(r.episodes, 1)
+    return out
+
+
+def run_study(cfg: StudyConfig, log=print) -> dict:
+    """Run every part of the study; returns the nested result dict of the report."""
+    t0 = time.perf_counter()
+    seeds = list(range(cfg.seed_start, cfg.seed_start + cfg.episodes))
+    risk = RiskConfig()
+    d = 0.3 + 0.3 + risk.margin  # robot + pedestrian radius (defaults) + margin
+    jobs, keys = [], []
+    for method in (*cfg.methods, STATIC):
+        for pol in POLICIES:
+            jobs.append((Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), method, seeds,
+                         {}))
+            keys.append(("primary", method, pol))
+    for hs in cfg.noise_levels:
+        if hs == PRIMARY.heading_std:
+            continue
+        for method in cfg.methods:
+            jobs.append((Condition(PRIMARY.scenario, hs, "go_to_goal"), method, seeds, {}))
+            keys.append(("noise", method, hs))
+    for sc in cfg.scenarios:
+        for method in [m for m in ("sigma_point", "linearization") if m in cfg.methods]:
+            jobs.append((Condition(sc, PRIMARY.heading_std, "go_to_goal"), method, seeds, {}))
+            keys.append(("scenario", method, sc))
+    log(f"calibration study: {len(jobs)} rollouts of {cfg.episodes} episodes "
+        f"on {cfg.workers} worker(s)")
+    rolls = dict(zip(keys, _run(jobs, cfg.workers), strict=True))
+    res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}}
+    for method in (*cfg.methods, STATIC):
+        pooled = _pool([rolls[("primary", method, pol)] for pol in POLICIES])
+        res["primary"][method] = score(pooled)
+        res["primary"][method]["by_policy"] = {
+            pol: score(rolls[("primary", method, pol)], crossing=False)["probability"]
+            for pol in POLICIES}
+        if method == "sigma_point":
+            res["primary"]["mean_only"] = score(pooled, mean_only_risk(pooled, risk.sigma_floor))
+            zero = pooled.data.copy()
+            for k in ("pxx", "pxy", "pyy"):
+                zero[k] = np.zeros_like(zero[k])
+            res["primary"]["mean_only"]["crossing"] = _crossing_of(pooled, zero)
+            res["primary"]["constant_velocity"] = score(
+                pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
+    for (part, method, key), r in rolls.items():
+        if part in ("noise", "scenario"):
+            res[part].setdefault(str(key), {})[method] = score(r)
+    for method in cfg.methods:  # the 0.1 rad column of the noise table, from the primary set
+        if ("primary", method, "go_to_goal") in rolls:
+            res["noise"].setdefault(str(PRIMARY.heading_std), {})[method] = score(
+                rolls[("primary", method, "go_to_goal")])
+    res["targets"] = check_targets(res["primary"])
+    res["runtime_s"] = time.perf_counter() - t0
+    return res
+
+
+def _crossing_of(r, data) -> dict | None:
+    class _View:
+        n = r.n
+
+        def __getitem__(self, k):
+            return data[k]
+
+    return score_crossing_only(_View())
+
+
+def score_crossing_only(r) -> dict | None:
+    known = r["known"]
+    h = known & r["valid"] & r["has_real"]
+    if not h.any():
+        return None
+    x = np.stack([r["real_x"][h], r["real_y"][h]], axis=1)
+    mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
+    cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
+                    np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
+    return summarize_crossing(x, mean, cov)
+
+
+def check_targets(primary: dict) -> list[dict]:
+    """The issue's targets on the primary set, each with the measured value and a verdict."""
+    sp = primary.get("sigma_point")
+    if sp is None:
+        return []
+    pr = sp["probability"]
+    ratio = pr["brier"] / primary["mean_only"]["probability"]["brier"]
+    cov2 = sp["crossing"]["coverage_2sigma"] if sp["crossing"] else math.nan
+    lo, hi = TARGETS["coverage_2sigma"]
+    return [
+        dict(name="ECE <= 0.03", value=pr["ece"], met=pr["ece"] <= TARGETS["ece"]),
+        dict(name="|observed - predicted| <= 0.08 in every bin with >= 200 steps",
+             value=pr["max_bin_gap"], met=pr["max_bin_gap"] <= TARGETS["max_bin_gap"]),
+        dict(name="AUROC >= 0.92", value=pr["auroc"], met=pr["auroc"] >= TARGETS["auroc"]),
+        dict(name="Brier <= 0.85 x mean-only Brier", value=ratio,
+             met=ratio <= TARGETS["brier_ratio"]),
+        dict(name="2-sigma coverage 86.5 % +- 4 %", value=cov2, met=lo <= cov2 <= hi),
+    ]
+
+
+def fit_robot_heading_rate(episodes: int, workers: int, log=print) -> dict:
+    """Grid-fit ``risk.robot_heading_rate`` on the fit seeds by the crossing NLL."""
+    seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
+    jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds,
+             {"risk": {"robot_heading_rate": rate}}) for rate in FIT_RATES for pol in POLICIES]
+    rolls = _run(jobs, workers)
+    rows = []
+    for i, rate in enumerate(FIT_RATES):
+        pooled = _pool(rolls[i * len(POLICIES):(i + 1) * len(POLICIES)])
+        s = score(pooled)
+        rows.append(dict(rate=rate, nll=s["crossing"]["mean_nll"],
+                         coverage_1sigma=s["crossing"]["coverage_1sigma"],
+                         coverage_2sigma=s["crossing"]["coverage_2sigma"],
+                         brier=s["probability"]["brier"], ece=s["probability"]["ece"]))
+        log(f"  robot_heading_rate={rate:g}: NLL {rows[-1]['nll']:.4f}")
+    best = min(rows, key=lambda r: r["nll"])
+    return {"seeds": [seeds[0], seeds[-1]], "rows": rows, "best": best["rate"]}
+
+
+# ------------------------------------------------------------------------------- report
+
+def _f(x, nd=3):
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
+
+
+def _prob_row(label, s):
+    p, c = s["probability"], s.get("crossing")
+    lo, hi = p.get("brier_ci", (math.nan, math.nan))
+    cov = (f"{100 * c['coverage_1sigma']:.1f} | {100 * c['coverage_2sigma']:.1f} | "
+           f"{_f(c['mean_nll'], 2)}") if c else "— | — | —"
+    return (f"| {label} | {p['n']} | {_f(p['ece'])} | {_f(p['max_bin_gap'])} | "
+            f"{_f(p['brier'], 4)} [{_f(lo, 4)}, {_f(hi, 4)}] | {_f(p['log_loss'])} | "
+            f"{_f(p['auroc'])} | {cov} |")
+
+
+_HEAD = ("| method | steps | ECE | max bin gap | Brier [95 % CI] | log-loss | AUROC | "
+         "1σ cov. % | 2σ cov. % | crossing NLL |\n|---|---|---|---|---|---|---|---|---|---|")
+
+
+def to_markdown(res: dict, fit: dict | None = None) -> str:
+    cfg = res["config"]
+    lines = [
+        "# Calibration of the collision-risk cost and of the crossing covariance",
+        "",
+        f"Generated by `python -m hrnav_env.calibration --episodes {cfg['episodes']}` "
+        f"({res['runtime_s']:.0f} s on {cfg['workers']} worker(s)). Held-out seeds "
+        f"{cfg['seed_start']}..{cfg['seed_start'] + cfg['episodes'] - 1} per condition "
+        f"(training < 1,000,000, evaluation 1,000,000 + i, fit {FIT_SEED_START} + i).",
+        "",
+        "**Event** (`hrnav_env.safety.risk.conflict_event`): the bodies' gap falls below "
+        "`risk.margin` (0.2 m) at this step or within the next `risk.horizon` (10 s); steps "
+        "within the horizon of a time-limit cut are dropped. **Policies** are non-reactive: "
+        + ", ".join(f"`{k}` ({v[0]:g} x max speed{', steering to the goal' if v[1] else ''})"
+                    for k, v in POLICIES.items()) + ". Crossing coverage: steps with a valid "
+        "crossing whose two actual futures cross; the realised crossing is where they do. "
+        "Gaussian targets: 39.3 % (1σ), 86.5 % (2σ).",
+        "",
+        "## Targets (default scenario, heading noise 0.1 rad, all policies pooled, "
+        "sigma points)",
+        "",
+        "| target | measured | met |", "|---|---|---|",
+    ]
+    for t in res["targets"]:
+        lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
+    lines += ["", "## Primary set, by method and baseline", "", _HEAD]
+    for name, s in res["primary"].items():
+        label = {"mean_only": "mean only (zero crossing covariance)",
+                 "constant_velocity": "constant velocity (tracker draws)",
+                 STATIC: "sigma points, static (no growth to arrival)"}.get(name, name)
+        lines.append(_prob_row(label, s))
+    lines += ["", "By policy (sigma points): " + "; ".join(
+        f"`{pol}` ECE {_f(p['ece'])}, max gap {_f(p['max_bin_gap'])}, AUROC {_f(p['auroc'])}"
+        for pol, p in res["primary"]["sigma_point"]["by_policy"].items()) + ".", ""]
+    lines += ["![reliability](reliability.png)", "", "![coverage](coverage.png)", "",
+              "## Pedestrian heading noise (crossing scenario, go_to_goal)", ""]
+    for hs in sorted(res["noise"], key=float):
+        lines += [f"### {hs} rad", "", _HEAD]
+        for method, s in res["noise"][hs].items():
+            lines.append(_prob_row(method, s))
+        lines.append("")
+    sp_lin = res["noise"].get("0.2", {})
+    if "sigma_point" in sp_lin and "linearization" in sp_lin:
+        a, b = sp_lin["sigma_point"]["crossing"], sp_lin["linearization"]["crossing"]
+        better = a["mean_nll"] < b["mean_nll"]
+        lines += [f"At 0.2 rad, sigma points {'beat' if better else 'do not beat'} "
+                  f"linearization on NLL ({_f(a['mean_nll'], 3)} vs {_f(b['mean_nll'], 3)}); "
+                  f"2σ coverage {100 * a['coverage_2sigma']:.1f} % vs "
+                  f"{100 * b['coverage_2sigma']:.1f} %, 1σ {100 * a['coverage_1sigma']:.1f} % "
+                  f"vs {100 * b['coverage_1sigma']:.1f} %.", ""]
+    lines += ["## Other scenarios (0.1 rad, go_to_goal)", ""]
+    for sc, methods in res["scenario"].items():
+        lines += [f"### {sc}", "", _HEAD]
+        for method, s in methods.items():
+            lines.append(_prob_row(method, s))
+        lines.append("")
+    if fit:
+        lines += ["## Fit of `risk.robot_heading_rate` (fit seeds "
+                  f"{fit['seeds'][0]}..{fit['seeds'][1]}, primary condition, all policies)",
+                  "", "| rate (rad²/s) | crossing NLL | 1σ cov. | 2σ cov. | Brier | ECE |",
+                  "|---|---|---|---|---|---|"]
+        for r in fit["rows"]:
+            lines.append(f"| {r['rate']:g} | {r['nll']:.4f} | {100 * r['coverage_1sigma']:.1f}"
+                         f" | {100 * r['coverage_2sigma']:.1f} | {r['brier']:.4f} | "
+                         f"{r['ece']:.3f} |")
+        lines += ["", f"Chosen: {fit['best']:g} (smallest NLL).", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer, np.bool_)):
+        return x.item()
+    return x
+
+
+def write_figures(res: dict, out: Path) -> list[Path]:
+    from .plots import coverage_plot, reliability_diagram
+
+    prim = res["primary"]
+    names = [n for n in ("sigma_point", "linearization", "mean_only", "constant_velocity",
+                         STATIC) if n in prim]
+    curves = {n: prim[n]["probability"]["reliability"] for n in names}
+    paths = [reliability_diagram(curves, out / "reliability.png",
+                                 "Risk reliability, crossing scenario, 0.1 rad, pooled")]
+    rows = {n: prim[n]["crossing"] for n in prim if prim[n].get("crossing")}
+    paths.append(coverage_plot(rows, out / "coverage.png"))
+    return paths
+
+
+def _check_out(path: Path) -> Path:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"--out {str(path)!r} is not a writable directory ({exc.strerror or exc})"
+                         ) from None
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m hrnav_env.calibration",
+        description="Calibration study of HRCrossing-v0's collision-risk cost and crossing "
+                    "covariance (writes report.md, PNGs and, with --json, report.json).")
+    parser.add_argument("--episodes", type=int_at_least(1), default=300,
+                        help="held-out episodes per condition (default 300)")
+    parser.add_argument("--out", type=Path, default=Path("runs/calibration"),
+                        help="output directory (default runs/calibration)")
+    parser.add_argument("--methods", default=",".join(METHODS),
+                        help=f"comma-separated subset of {','.join(METHODS)}")
+    parser.add_argument("--workers", type=int_at_least(1), default=min(2, os.cpu_count() or 1),
+                        help="worker processes (default: 2 or the CPU count)")
+    parser.add_argument("--quick", action="store_true",
+                        help="primary set only (no noise sweep, no other scenarios)")
+    parser.add_argument("--fit", action="store_true",
+                        help="also fit risk.robot_heading_rate on the fit seeds first")
+    parser.add_argument("--json", action="store_true", help="also write report.json")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    args = parser.parse_args(argv)
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    try:
+        cfg = StudyConfig(episodes=args.episodes, methods=methods, workers=args.workers,
+                          noise_levels=() if args.quick else NOISE_LEVELS,
+                          scenarios=() if args.quick else OTHER_SCENARIOS)
+        out = _check_out(args.out)
+    except ValueError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    fit = fit_robot_heading_rate(args.episodes, args.workers) if args.fit else None
+    res = run_study(cfg)
+    if not args.no_figures:
+        write_figures(res, out)
+    (out / "report.md").write_text(to_markdown(res, fit), encoding="utf-8")
+    if args.json:
+        payload = {**res, "fit": fit}
+        (out / "report.json").write_text(json.dumps(_jsonable(payload), indent=1),
+                                         encoding="utf-8")
+    for t in res["targets"]:
+        print(f"{'met ' if t['met'] else 'MISS'}  {t['name']}: {_f(t['value'])}")
+    print(f"wrote {out / 'report.md'} ({res['runtime_s']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

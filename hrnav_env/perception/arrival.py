@@ -1,0 +1,89 @@
+"""Input uncertainty propagated to the time of arrival: the paper's moving case, every step.
+
+The paper's crossing covariance (Sections 4-5) maps the *present* uncertainty of the two
+headings and positions through the crossing geometry. A collision, though, is decided
+when the agents arrive, seconds later, and by then the pedestrian's heading has wandered
+on. Its Section 6.2 / Table 3 treats agents in motion by recomputing the estimate as
+they move; here the same idea is applied forward: before the crossing is estimated, the
+input covariance is grown to what it will be over the look-ahead ``t`` (the pedestrian's
+time to the crossing), and the paper's methods then turn it into crossing uncertainty.
+
+Pedestrian heading
+------------------
+The walker of :mod:`hrnav_env.world.world` heads along ``psi(s) = g + e(s)`` with ``g`` its
+(unknown to the robot) goal direction and ``e`` a stationary Ornstein-Uhlenbeck process
+(std ``sigma``, correlation time ``tau``). Over ``[0, t]`` it moves along the *chord*
+direction, the mean heading ``psi_bar = g + (1/t) int_0^t e``, while the robot's tracker
+sees ``psi(0)``. With ``g`` unknown the best straight-line guess is ``psi(0)`` and its error
+``psi_bar - psi(0) = (1/t) int_0^t e ds - e(0)`` has (``x = t / tau``)
+
+    Var = sigma^2 [1 + 2 (x - 1 + e^-x) / x^2 - 2 (1 - e^-x) / x],
+
+zero at ``t = 0``, ``2 sigma^2 x / 3`` for short look-aheads (a random walk's chord) and
+``sigma^2`` for long ones (by then the walk has forgotten ``e(0)``):
+:func:`ou_chord_variance`. It adds to the tracker's heading variance.
+
+Robot heading
+-------------
+The robot's own path bends a little before the crossing (its controller steering to the
+goal, odometry corrections): its heading variance grows by ``rate * t``
+(:attr:`hrnav_env.safety.risk.RiskConfig.robot_heading_rate`, fitted on calibration-fit
+seeds). Positions are not grown: the along-path part of their future uncertainty is the
+speeds', which the risk model takes from the tracker.
+
+Plain floats and :mod:`math`: the environment calls this every step.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def ou_chord_variance(t: float, sigma: float, tau: float) -> float:
+    """Variance (rad^2) of the chord heading's error over a look-ahead of ``t`` s.
+
+    ``sigma`` (rad) and ``tau`` (s) are the stationary std and correlation time of the
+    pedestrian's Ornstein-Uhlenbeck heading noise (module docstring). ``t <= 0`` gives 0.
+    """
+    if t <= 0.0 or sigma == 0.0:
+        return 0.0
+    x = t / tau
+    if x < 1e-3:  # series: the closed form cancels catastrophically for small x
+        f = x * (2.0 / 3.0 - x * (0.25 - x / 15.0))
+    else:
+        ex = math.exp(-x)
+        f = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
+    return sigma * sigma * f
+
+
+def grown_heading_variances(t: float, robot_heading_var: float, human_heading_var: float,
+                            walk_sigma: float, walk_tau: float,
+                            robot_heading_rate: float) -> tuple[float, float]:
+    """Heading variances ``(phi_R, phi_H)`` (rad^2) grown over a look-ahead of ``t`` s.
+
+    ``robot_heading_var`` is the odometry's and ``human_heading_var`` the tracker's present
+    variance; the pedestrian's grows by :func:`ou_chord_variance`, the robot's by
+    ``robot_heading_rate * t`` (module docstring).
+    """
+    if t <= 0.0:
+        return robot_heading_var, human_heading_var
+    return (robot_heading_var + robot_heading_rate * t,
+            human_heading_var + ou_chord_variance(t, walk_sigma, walk_tau))
+
+
+def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human: float,
+                     x_human: float, y_human: float, v_human: float,
+                     parallel_sin: float) -> float:
+    """The pedestrian's time (s) to the crossing of the two mean paths, the look-ahead.
+
+    ``s_H / v_H`` with ``s_H`` its signed distance along its heading to the robot's line;
+    0 when the paths are within ``parallel_sin`` of parallel or the crossing is behind the
+    pedestrian (nothing ahead to grow the uncertainty for). ``v_human > 0``.
+    """
+    cr, sr = math.cos(phi_robot), math.sin(phi_robot)
+    ch, sh = math.cos(phi_human), math.sin(phi_human)
+    den = ch * sr - sh * cr  # u_H x u_R
+    if abs(den) < parallel_sin:
+        return 0.0
+    s_h = ((x_robot - x_human) * sr - (y_robot - y_human) * cr) / den
+    return s_h / v_human if s_h > 0.0 else 0.0
