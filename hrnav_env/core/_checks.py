@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import reprlib
 
 import numpy as np
 
@@ -16,6 +17,27 @@ import numpy as np
 SYM_RTOL = 1e-9
 #: Pivots below ``PSD_RTOL * max(diag)`` count as zero in the semi-definite Cholesky factors.
 PSD_RTOL = 1e-10
+
+#: Largest accepted ``|x_R|, |y_R|, |x_H|, |y_H|`` and position standard deviation (m) of a
+#: crossing problem. A thousand kilometres is far beyond any navigation scene; the bound
+#: keeps every square the methods form (crossing distances up to ``|p_H - p_R| /
+#: parallel_tol``, their Jacobians and covariances) far below float64 overflow, where a
+#: position of 1e200 m made the sigma-point and Monte Carlo results inf.
+MAX_POSITION = 1e6
+#: Largest accepted heading standard deviation (rad) of a crossing problem. Beyond ~2 pi
+#: a heading spread carries no further meaning; the bound only keeps squares finite.
+MAX_HEADING_STD = 1e3
+
+# values in error messages: a 10**400 is shown shortened, not with its 401 digits
+_REPR = reprlib.Repr()
+_REPR.maxlong = 24
+_REPR.maxstring = 60
+_REPR.maxother = 60
+
+
+def show(value) -> str:
+    """``repr(value)`` shortened for an error message."""
+    return _REPR.repr(value)
 
 
 def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
@@ -94,17 +116,32 @@ def psd_cholesky(cov: np.ndarray, rtol: float = PSD_RTOL):
     return chol, ok
 
 
-def check_choice(value: str, name: str, allowed) -> str:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {sorted(allowed)}; got {value!r}")
+def check_choice(value, name: str, allowed) -> str:
+    """``value`` if it is one of the strings ``allowed``.
+
+    Anything else -- another string, a non-string, an unhashable list -- is a
+    ``ValueError`` naming ``name`` and listing the allowed values (membership is tested
+    only for strings, so a list never reaches a set or dict lookup).
+    """
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {sorted(allowed)}; got {show(value)}")
     return value
 
 
-def check_int(value, name: str, minimum: int) -> int:
-    """``value`` as an ``int >= minimum`` (bools and non-integers rejected)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+def check_int(value, name: str, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an ``int`` in ``[minimum, maximum]`` (bools and non-integers rejected)."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum
+            or (maximum is not None and value > maximum)):
+        bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum:g}]"
+        raise ValueError(f"{name} must be an integer {bound}; got {show(value)}")
     return int(value)
+
+
+def check_bool(value, name: str) -> bool:
+    """``value`` as a ``bool`` (Python or numpy bool only: a string or 0/1 is rejected)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be a bool; got {show(value)}")
+    return bool(value)
 
 
 def _as_real(value) -> float:
@@ -117,7 +154,7 @@ def _as_real(value) -> float:
         return math.nan
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int like 10**400
         return math.nan
 
 
@@ -126,7 +163,7 @@ def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
     v = _as_real(value)
     if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be a finite number {bound}; got {value!r}")
+        raise ValueError(f"{name} must be a finite number {bound}; got {show(value)}")
     return v
 
 
@@ -134,7 +171,7 @@ def check_finite(value, name: str) -> float:
     """``value`` as a finite float (any sign)."""
     v = _as_real(value)
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite; got {value!r}")
+        raise ValueError(f"{name} must be a finite number; got {show(value)}")
     return v
 
 
@@ -142,5 +179,44 @@ def check_open_unit(value, name: str) -> float:
     """``value`` as a float in the open interval (0, 1) (tolerances)."""
     v = _as_real(value)
     if not (math.isfinite(v) and 0.0 < v < 1.0):
-        raise ValueError(f"{name} must be in (0, 1); got {value!r}")
+        raise ValueError(f"{name} must be in (0, 1); got {show(value)}")
     return v
+
+
+def check_crossing_limits(pos_max: float = 0.0, heading_var_max: float = 0.0,
+                          position_var_max: float = 0.0, mean_name: str = "mean",
+                          cov_name: str = "cov") -> None:
+    """Bound a crossing problem's scale (:data:`MAX_POSITION`, :data:`MAX_HEADING_STD`).
+
+    Takes the largest ``|position|`` of the mean and the largest heading and position
+    variances of the covariance, already known to be finite, so that the scalar fast path
+    and the batched path apply the same rule to numbers they computed anyway.
+    """
+    if pos_max > MAX_POSITION:
+        raise ValueError(
+            f"{mean_name} positions (x_R, y_R, x_H, y_H) must lie within +-{MAX_POSITION:g} m; "
+            f"got |position| = {pos_max:g}"
+        )
+    if heading_var_max > MAX_HEADING_STD * MAX_HEADING_STD:
+        raise ValueError(
+            f"{cov_name} heading variances must be <= {MAX_HEADING_STD ** 2:g} rad^2 (std <= "
+            f"{MAX_HEADING_STD:g} rad); got {heading_var_max:g}"
+        )
+    if position_var_max > MAX_POSITION * MAX_POSITION:
+        raise ValueError(
+            f"{cov_name} position variances must be <= {MAX_POSITION ** 2:g} m^2 (std <= "
+            f"{MAX_POSITION:g} m); got {position_var_max:g}"
+        )
+
+
+def check_crossing_scale(mean=None, cov=None, mean_name: str = "mean",
+                         cov_name: str = "cov") -> None:
+    """:func:`check_crossing_limits` for validated arrays ``mean (..., 6)``, ``cov (..., 6, 6)``."""
+    pos = heading = position = 0.0
+    if mean is not None and mean.size:
+        pos = float(np.max(np.abs(mean[..., 2:])))
+    if cov is not None and cov.size:
+        diag = np.diagonal(cov, axis1=-2, axis2=-1)
+        heading = float(np.max(diag[..., :2]))
+        position = float(np.max(diag[..., 2:]))
+    check_crossing_limits(pos, heading, position, mean_name, cov_name)

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ._checks import PSD_RTOL, SYM_RTOL
+from ._checks import PSD_RTOL, SYM_RTOL, check_crossing_limits
 from .fastpath import rotated_pair
 from .geometry import _safe_denominator
 
@@ -38,7 +38,8 @@ def validate(mean: np.ndarray, cov: np.ndarray):
     Returns ``(m, s, var_mask, scale)``: ``m[i]`` the (M,) array of input ``i``,
     ``s[(i, j)]`` (``i >= j``) the symmetrised covariance entries, ``var_mask`` (M, 6) the
     inputs with non-zero variance and ``scale`` (M,) the largest variance. Raises
-    ``ValueError`` naming ``mean`` or ``cov``.
+    ``ValueError`` naming ``mean`` or ``cov``, also beyond the crossing limits of
+    :func:`~._checks.check_crossing_limits`.
     """
     if not math.isfinite(float(mean.sum())) and not np.all(np.isfinite(mean)):
         raise ValueError("mean must be finite; got NaN or inf entries")
@@ -50,6 +51,8 @@ def validate(mean: np.ndarray, cov: np.ndarray):
     if diag.min() < 0.0:
         raise ValueError("cov must have non-negative variances on its diagonal")
     scale = diag.max(axis=0)
+    check_crossing_limits(float(np.max(np.abs(mean[:, 2:]))), float(diag[:2].max()),
+                          float(diag[2:].max()))
     a, b = ft[_LO], ft[_UP]
     if not np.array_equal(a, b):
         tol = SYM_RTOL * scale + 1e-300

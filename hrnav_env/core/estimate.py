@@ -24,7 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import batched, fastpath
-from ._checks import as_covariance, as_vector, check_choice
+from ._checks import (
+    MAX_POSITION,
+    as_covariance,
+    as_vector,
+    check_choice,
+    check_crossing_limits,
+    check_crossing_scale,
+)
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
 from .linearization import std_and_rho
 from .sigma_points import (
@@ -127,7 +134,8 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     -------
     CrossingEstimate
     """
-    if method not in METHOD_PARAMS:
+    # a str test first: a list would make the dict lookup raise "unhashable"
+    if not isinstance(method, str) or method not in METHOD_PARAMS:
         check_choice(method, "method", METHODS)
     if params:
         _check_params(method, params)
@@ -142,6 +150,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
         return _estimate_batched(m_arr, c_arr, method, params, tol)
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
+    check_crossing_scale(mean, cov)
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
     mean = np.broadcast_to(mean, (*shape, 6))
     cov = np.broadcast_to(cov, (*shape, 6, 6))
@@ -248,6 +257,9 @@ def _estimate_scalar(m_arr, c_arr, method, params, tol) -> CrossingEstimate:
     m = m_arr.tolist()
     if not math.isfinite(sum(m)) and not all(map(math.isfinite, m)):
         raise ValueError("mean must be finite; got NaN or inf entries")
+    pos = max(abs(m[2]), abs(m[3]), abs(m[4]), abs(m[5]))
+    if pos > MAX_POSITION:
+        check_crossing_limits(pos_max=pos)
     C, L, active = fastpath.check_cov_scalar(c_arr.tolist())
     if method == "linearization":
         res = fastpath.linearize_scalar(m, C, active, tol)

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import math
 
-from ._checks import PSD_RTOL, SYM_RTOL
+from ._checks import MAX_HEADING_STD, MAX_POSITION, PSD_RTOL, SYM_RTOL, check_crossing_limits
 from .geometry import PARALLEL_TOL
 
 _NAN_SENTINEL_MSG = "cov must be finite; got NaN or inf entries"
+# the smaller of the two variance limits: below it no limit can be exceeded, one comparison
+_MAX_HEADING_VAR = min(MAX_HEADING_STD, MAX_POSITION) ** 2
 
 
 def check_cov_scalar(cov_rows: list, rtol: float = SYM_RTOL):
@@ -35,7 +37,8 @@ def check_cov_scalar(cov_rows: list, rtol: float = SYM_RTOL):
 
     ``C`` is the exactly symmetrised matrix, ``L`` its semi-definite lower Cholesky factor
     restricted to the *active* inputs (non-zero variance), ``active`` their indices.
-    Raises ``ValueError`` (naming ``cov``) for non-finite, asymmetric or non-PSD input.
+    Raises ``ValueError`` (naming ``cov``) for non-finite, asymmetric or non-PSD input and
+    for variances beyond the crossing limits of :func:`~._checks.check_crossing_limits`.
     """
     if len(cov_rows) != 6 or any(len(r) != 6 for r in cov_rows):
         raise ValueError("cov must have shape (6, 6)")
@@ -48,6 +51,9 @@ def check_cov_scalar(cov_rows: list, rtol: float = SYM_RTOL):
     if min(diag) < 0.0:
         raise ValueError("cov must have non-negative variances on its diagonal")
     scale = max(diag)
+    if scale > _MAX_HEADING_VAR:
+        check_crossing_limits(heading_var_max=max(diag[0], diag[1]),
+                              position_var_max=max(diag[2:]))
     tol = rtol * scale + 1e-300
     C = cov_rows  # callers pass a fresh list (ndarray.tolist()), safe to symmetrise in place
     for i in range(5):

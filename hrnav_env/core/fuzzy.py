@@ -74,7 +74,12 @@ import math
 
 import numpy as np
 
-from hrnav_env.core._checks import as_covariance, check_choice, check_positive
+from hrnav_env.core._checks import (
+    as_covariance,
+    check_choice,
+    check_crossing_scale,
+    check_positive,
+)
 from hrnav_env.core.geometry import (
     PARALLEL_TOL,
     _check_inputs,
@@ -498,6 +503,7 @@ class TSCrossingModel:
         """
         x = _check_inputs(x)
         cov = as_covariance(cov, "cov", 6)[0]
+        check_crossing_scale(cov=cov)
         batch = np.broadcast_shapes(x.shape[:-1], cov.shape[:-2])
         x = np.broadcast_to(x, (*batch, 6))
         flat, w = self._rules(x)
@@ -526,12 +532,33 @@ def _check_angles(phi) -> np.ndarray:
     return phi
 
 
-@functools.lru_cache(maxsize=32)
+_MODEL_OPTIONS = ("width", "bell_slope", "mass_tol", "parallel_tol", "parallel_rules")
+
+
 def get_model(sector_deg: float = 7.5, membership: str = "gaussian", **options) -> TSCrossingModel:
     """Shared :class:`TSCrossingModel`, built once per configuration (``functools.lru_cache``).
 
     ``options`` are the keyword-only constructor arguments (``width``, ``bell_slope``,
     ``mass_tol``, ``parallel_tol``, ``parallel_rules``). The model's tables are read-only,
-    so sharing one instance is safe.
+    so sharing one instance is safe. The arguments are checked before the cache is
+    consulted, so a list or a bool is a ``ValueError`` naming the parameter (not
+    "unhashable", and never a cache hit for an equal-hashing value such as ``True == 1``).
     """
+    unknown = set(options) - set(_MODEL_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown model option(s) {sorted(unknown)}; allowed: "
+                         f"{list(_MODEL_OPTIONS)}")
+    key = {"sector_deg": _check_sector(sector_deg), "membership": _check_membership(membership)}
+    for name, value in options.items():
+        if name == "parallel_rules":
+            key[name] = check_choice(value, name, PARALLEL_RULES)
+        elif name == "parallel_tol":
+            key[name] = _check_tol(value)
+        elif not (name == "width" and value is None):
+            key[name] = check_positive(value, name)
+    return _cached_model(**key)
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_model(sector_deg: float, membership: str, **options) -> TSCrossingModel:
     return TSCrossingModel(sector_deg, membership, **options)

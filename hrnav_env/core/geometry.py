@@ -34,13 +34,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_open_unit
+from ._checks import check_crossing_scale, check_open_unit
 
 _PI = math.pi
 _TAU = 2.0 * math.pi
 
 #: Default tolerance on ``|sin(phi_H - phi_R)|`` below which paths count as parallel.
 PARALLEL_TOL = 1e-6
+#: Smallest accepted ``parallel_tol``. The clamped denominator puts a parallel pair's
+#: crossing ``|p_H - p_R| / parallel_tol`` away; with positions within
+#: :data:`~._checks.MAX_POSITION` this keeps it, its Jacobian and their squares finite.
+MIN_PARALLEL_TOL = 1e-12
 
 #: Names of the six inputs, in the paper's order (Section 4.3).
 INPUT_NAMES = ("phi_R", "phi_H", "x_R", "y_R", "x_H", "y_H")
@@ -78,11 +82,19 @@ def _check_inputs(x, name: str = "x") -> np.ndarray:
         )
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{name} must be finite; got non-finite entries")
+    check_crossing_scale(x, mean_name=name)
     return x
 
 
 def _check_tol(parallel_tol: float) -> float:
-    return check_open_unit(parallel_tol, "parallel_tol")
+    """``parallel_tol`` in ``[MIN_PARALLEL_TOL, 1)``, or ``ValueError``."""
+    tol = check_open_unit(parallel_tol, "parallel_tol")
+    if tol < MIN_PARALLEL_TOL:
+        raise ValueError(
+            f"parallel_tol must be in [{MIN_PARALLEL_TOL:g}, 1): |sin| below ~1e-15 is decided "
+            f"by rounding, and a tinier clamp makes crossings overflow; got {parallel_tol!r}"
+        )
+    return tol
 
 
 def wrap_angle(a):

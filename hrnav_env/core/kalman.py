@@ -41,8 +41,9 @@ With ``alpha = 1`` the points sit at ``+-sqrt(n)`` standard deviations (2 sigma 
 tracker), so the process model is sampled over the range the state occupies, the centre mean
 weight is 0 and no weight is large. Either way the predicted covariance is positive
 semi-definite by construction: the centred form is ``sum_{j>0} W d_j d_j^T + (beta - alpha^2)
-delta delta^T + Q`` with ``W > 0`` and ``beta - alpha^2 >= 0``. Pass ``alpha=1e-3`` to reproduce
-the paper's setting.
+delta delta^T + Q`` with ``W > 0``, and parameters for which ``beta - alpha^2`` could make it
+indefinite (``beta < -alpha^2 kappa / n``) are rejected (:mod:`.sigma_points`, "Accepted
+parameters"). Pass ``alpha=1e-3`` to reproduce the paper's setting.
 
 **Angles.** Components listed in ``angles`` (state) and ``z_angles`` (measurement) are
 headings. Their residuals against the centre image, the innovation ``z - z^f`` and the
@@ -72,7 +73,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import PSD_RTOL, as_covariance, as_vector, check_positive, psd_cholesky
+from ._checks import (
+    MAX_HEADING_STD,
+    MAX_POSITION,
+    PSD_RTOL,
+    as_covariance,
+    as_vector,
+    check_bool,
+    check_positive,
+    psd_cholesky,
+    show,
+)
 from .geometry import _wrap_scalar, wrap_angle
 from .sigma_points import _points_from_chol, point_weights
 
@@ -135,11 +146,12 @@ class UkfUpdate(NamedTuple):
 
 
 def _filter_weights(alpha, beta, kappa, n):
-    """``(c, W, k)``: spread, weight of the non-centre points and ``sum(Wc) - 2`` (eq 38-40)."""
-    try:
-        alpha, beta, kappa = float(alpha), float(beta), float(kappa)
-    except (TypeError, ValueError):
-        raise ValueError("alpha, beta and kappa must be numbers") from None
+    """``(c, W, k)``: spread, weight of the non-centre points and ``sum(Wc) - 2`` (eq 38-40).
+
+    The parameters are checked by :func:`~hrnav_env.core.sigma_points.point_weights` (real
+    numbers, spread ``alpha^2 (n + kappa)`` in ``[1e-8, 1e4]``, ``beta`` in
+    ``[-alpha^2 kappa / n, 1e3]``: the ranges of the transformation).
+    """
     c, w, wc_sum = point_weights(n, "merwe", alpha, beta, kappa)
     return c, w, wc_sum - 2.0
 
@@ -322,6 +334,19 @@ def _check_dt(dt, allow_zero: bool = False) -> float:
     return check_positive(dt, "dt", allow_zero=allow_zero)
 
 
+def _check_std(value, name: str, limit: float, unit: str, allow_zero: bool = False) -> float:
+    """A noise standard deviation in ``(0, limit]`` (``[0, limit]`` with ``allow_zero``).
+
+    The limits are the crossing inputs' (:data:`~._checks.MAX_HEADING_STD` for headings,
+    :data:`~._checks.MAX_POSITION` for positions and speeds): the tracker's covariance
+    feeds the crossing estimate, and larger values only overflowed when squared.
+    """
+    v = check_positive(value, name, allow_zero=allow_zero)
+    if v > limit:
+        raise ValueError(f"{name} must be <= {limit:g} {unit}; got {show(value)}")
+    return v
+
+
 class SigmaPointKalmanFilter:
     """A (batched) unscented Kalman filter holding its state (eq 37-48).
 
@@ -411,10 +436,14 @@ def agent_process_noise(dt: float, heading_walk_std: float, speed_walk_std: floa
     ``s_phi`` in rad/sqrt(s), ``s_p`` in m/sqrt(s), ``s_v`` in (m/s)/sqrt(s).
     """
     dt = _check_dt(dt)
-    q = [check_positive(heading_walk_std, "heading_walk_std", allow_zero=True),
-         check_positive(position_walk_std, "position_walk_std", allow_zero=True),
-         check_positive(position_walk_std, "position_walk_std", allow_zero=True),
-         check_positive(speed_walk_std, "speed_walk_std", allow_zero=True)]
+    q = [_check_std(heading_walk_std, "heading_walk_std", MAX_HEADING_STD, "rad/sqrt(s)",
+                    allow_zero=True),
+         _check_std(position_walk_std, "position_walk_std", MAX_POSITION, "m/sqrt(s)",
+                    allow_zero=True),
+         _check_std(position_walk_std, "position_walk_std", MAX_POSITION, "m/sqrt(s)",
+                    allow_zero=True),
+         _check_std(speed_walk_std, "speed_walk_std", MAX_POSITION, "(m/s)/sqrt(s)",
+                    allow_zero=True)]
     return np.diag([s * s * dt for s in q])
 
 
@@ -449,20 +478,20 @@ class AgentTracker:
     Parameters
     ----------
     heading_std_meas : float
-        Std of the heading measurement noise (rad), > 0.
+        Std of the heading measurement noise (rad), in (0, 1e3].
     position_std_meas : float
-        Std of each position-coordinate measurement noise (m), > 0.
+        Std of each position-coordinate measurement noise (m), in (0, 1e6].
     heading_walk_std : float
-        Heading random walk (rad / sqrt(s)), >= 0.
+        Heading random walk (rad / sqrt(s)), in [0, 1e3].
     speed_walk_std : float
-        Speed random walk ((m/s) / sqrt(s)), >= 0.
+        Speed random walk ((m/s) / sqrt(s)), in [0, 1e6].
     position_walk_std : float
-        Position random walk (m / sqrt(s)), >= 0; absorbs unmodelled lateral motion.
+        Position random walk (m / sqrt(s)), in [0, 1e6]; absorbs unmodelled lateral motion.
     speed_std0 : float
-        Prior std of the (unmeasured) initial speed (m/s), > 0, used by :meth:`initialize`
+        Prior std of the (unmeasured) initial speed (m/s), in (0, 1e6], used by :meth:`initialize`
         when no ``P0`` is given.
     alpha, beta, kappa : float
-        Merwe sigma-point parameters.
+        Merwe sigma-point parameters (accepted ranges as in :mod:`.sigma_points`).
     fast : bool
         Use the pure-Python fast path for a single agent.
     """
@@ -477,17 +506,20 @@ class AgentTracker:
                  position_walk_std: float = 0.05, speed_std0: float = 0.5,
                  alpha: float = DEFAULT_FILTER_ALPHA, beta: float = DEFAULT_FILTER_BETA,
                  kappa: float = DEFAULT_FILTER_KAPPA, fast: bool = True):
-        self.heading_std_meas = check_positive(heading_std_meas, "heading_std_meas")
-        self.position_std_meas = check_positive(position_std_meas, "position_std_meas")
-        self.heading_walk_std = check_positive(heading_walk_std, "heading_walk_std",
-                                               allow_zero=True)
-        self.speed_walk_std = check_positive(speed_walk_std, "speed_walk_std", allow_zero=True)
-        self.position_walk_std = check_positive(position_walk_std, "position_walk_std",
-                                                allow_zero=True)
-        self.speed_std0 = check_positive(speed_std0, "speed_std0")
+        self.heading_std_meas = _check_std(heading_std_meas, "heading_std_meas",
+                                           MAX_HEADING_STD, "rad")
+        self.position_std_meas = _check_std(position_std_meas, "position_std_meas",
+                                            MAX_POSITION, "m")
+        self.heading_walk_std = _check_std(heading_walk_std, "heading_walk_std",
+                                           MAX_HEADING_STD, "rad/sqrt(s)", allow_zero=True)
+        self.speed_walk_std = _check_std(speed_walk_std, "speed_walk_std", MAX_POSITION,
+                                         "(m/s)/sqrt(s)", allow_zero=True)
+        self.position_walk_std = _check_std(position_walk_std, "position_walk_std",
+                                            MAX_POSITION, "m/sqrt(s)", allow_zero=True)
+        self.speed_std0 = _check_std(speed_std0, "speed_std0", MAX_POSITION, "m/s")
         self._c, self._w, self._k = _filter_weights(alpha, beta, kappa, 4)
         self.alpha, self.beta, self.kappa = float(alpha), float(beta), float(kappa)
-        self.fast = bool(fast)
+        self.fast = check_bool(fast, "fast")
         self._sqrt_c = math.sqrt(self._c)
         self._r = (self.heading_std_meas**2, self.position_std_meas**2,
                    self.position_std_meas**2)

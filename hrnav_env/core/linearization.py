@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector
+from ._checks import as_covariance, as_vector, check_crossing_scale
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked, _jacobian_unchecked
 
 
@@ -31,6 +31,7 @@ def linearize(mean, cov, *, parallel_tol: float = PARALLEL_TOL):
     """
     mean = as_vector(mean, "mean", 6)
     cov, _ = as_covariance(cov, "cov", 6, mean.shape[:-1])
+    check_crossing_scale(mean, cov)
     tol = _check_tol(parallel_tol)
     crossing = _crossing_unchecked(mean, tol)
     return crossing.point, propagate(_jacobian_unchecked(mean, tol), cov)

@@ -79,7 +79,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector, check_int
+from ._checks import as_covariance, as_vector, check_bool, check_crossing_scale, check_int
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
 from .linearization import cov_from_std_rho, std_and_rho
 
@@ -90,6 +90,8 @@ MEDIAN_SE_FACTOR = math.sqrt(math.pi / 2.0)
 MAD_STD_SE_FACTOR = 1.1664
 #: Default number of (problem, sample) pairs processed at once.
 DEFAULT_CHUNK_SIZE = 2**18
+#: Largest accepted ``n_samples`` and ``chunk_size`` (the draws take 48 bytes per sample).
+MAX_SAMPLES = 10**8
 
 
 @dataclass(frozen=True)
@@ -295,7 +297,8 @@ def monte_carlo_crossing(mean, cov, n_samples: int = 100_000, *, seed=0, robust:
     cov : array_like (..., 6, 6)
         Input covariances, symmetric PSD (zero-variance inputs stay fixed).
     n_samples : int
-        Draws per problem, >= 2.
+        Draws per problem, in ``[2, MAX_SAMPLES]`` (1e8: the common draws alone take
+        ``48 * n_samples`` bytes, 4.8 GB at the limit).
     seed : int >= 0, numpy Generator or None
         Same integer seed -> identical numbers. A Generator is used (and advanced) as is;
         ``None`` takes fresh OS entropy (not reproducible).
@@ -306,7 +309,8 @@ def monte_carlo_crossing(mean, cov, n_samples: int = 100_000, *, seed=0, robust:
     parallel_tol : float
         ``|sin(phi_H - phi_R)|`` below which a draw counts as parallel (invalid), in (0, 1).
     chunk_size : int
-        Maximum number of (problem, sample) pairs processed at once, >= 1 (memory bound).
+        Maximum number of (problem, sample) pairs processed at once, in
+        ``[1, MAX_SAMPLES]`` (memory bound).
 
     Returns
     -------
@@ -316,13 +320,12 @@ def monte_carlo_crossing(mean, cov, n_samples: int = 100_000, *, seed=0, robust:
     """
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
-    n = check_int(n_samples, "n_samples", 2)
-    chunk = check_int(chunk_size, "chunk_size", 1)
+    check_crossing_scale(mean, cov)
+    n = check_int(n_samples, "n_samples", 2, MAX_SAMPLES)
+    chunk = check_int(chunk_size, "chunk_size", 1, MAX_SAMPLES)
     tol = _check_tol(parallel_tol)
-    if not isinstance(robust, bool | np.bool_):
-        raise ValueError(f"robust must be a bool; got {robust!r}")
-    if not isinstance(valid_only, bool | np.bool_):
-        raise ValueError(f"valid_only must be a bool; got {valid_only!r}")
+    check_bool(robust, "robust")
+    check_bool(valid_only, "valid_only")
     rng = _make_rng(seed)
 
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])

@@ -34,6 +34,39 @@ for ``j > 0``) but never forms the huge, nearly cancelling terms.
 built over the uncertain inputs only, so the paper's 2-input case (headings noisy,
 positions known) uses 5 points and the 6-input case 13 (Section 5.7), with the weights of
 the corresponding ``n``.
+
+**Accepted parameters** (checked by :func:`sigma_weights`, so by every entry point: the
+transformation, :func:`point_weights`, ``estimate_crossing``, the fuzzy sigma-point method,
+the inverse and the Kalman filter). Each is a real number (not a bool), and
+
+* the spread ``c = n + lambda`` (``alpha^2 (n + kappa)`` Merwe, ``n + kappa`` Julier) lies in
+  ``[SPREAD_MIN, SPREAD_MAX] = [1e-8, 1e4]``: the points sit between ``1e-4`` and ``100``
+  standard deviations from the mean. With ``kappa = 0`` this is ``alpha`` in
+  ``[1e-4 / sqrt(n), 100 / sqrt(n)]``, so ``1e-4 <= alpha <= 40`` is accepted for every
+  ``n <= 6``.
+  *Why the lower end*: the centred sums recover the mean from ``delta = W sum_j d_j``
+  with ``W = 1 / (2c)``; the images' rounding, ``eps |y|``, is amplified by ``1/c``. Measured
+  against a 60-digit (mpmath) evaluation of the same transformation for the paper's
+  scenario, the mean error is about ``eps |y| / c``: ``1e-9`` output standard deviations at
+  ``alpha = 1e-3``, ``1e-6`` at ``1e-4``, ``1e-4`` at ``1e-5``, ``0.2`` at ``1e-7`` and
+  several standard deviations (the mean 1 m off) at ``1e-8``; below ``alpha ~ 1e-8`` the
+  weights themselves overflow the division. A heading noise 200 times smaller (1e-4 rad)
+  costs another factor 200, so ``1e-4`` is where float64 stops being comfortably accurate.
+  *Why the upper end*: nothing is inaccurate there (1e-9 at ``alpha = 1e8``), but points
+  hundreds of standard deviations out describe no distribution, and without a bound
+  ``alpha = 1e300`` overflowed to a math domain error;
+* ``beta <= BETA_MAX = 1e3`` (2 is optimal for Gaussian inputs; larger values inflate the
+  covariance along ``delta`` without bound);
+* **the output covariance is positive semi-definite for every** ``fn``. With ``a_j = u . d_j``
+  the centred form gives ``u^T cov u = W sum a_j^2 + g W^2 (sum a_j)^2`` with
+  ``g = sum_j Wc_j - 2`` (``beta - alpha^2`` Merwe, ``-1`` Julier). By Cauchy-Schwarz
+  ``(sum a_j)^2 <= 2n sum a_j^2``, with equality when all residuals agree (``y = x^2``), so it
+  is non-negative for every set of images exactly when ``g >= -c / n``: for Merwe
+  ``beta >= -alpha^2 kappa / n`` (``beta >= 0`` with ``kappa = 0``), for Julier ``kappa >= 0``
+  (a non-negative centre weight). Parameters outside this (e.g. ``beta = -1e6``, which gave
+  ``cov[0, 0] = -1.3``) are rejected rather than the result projected: a projected
+  covariance would no longer be the transformation of eq 42, and the caller asked for
+  weights that cannot give one.
 """
 
 from __future__ import annotations
@@ -43,7 +76,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._checks import as_covariance, as_vector, check_choice
+from ._checks import as_covariance, as_vector, check_choice, check_finite, check_int, show
 
 #: Default Merwe parameters (the paper's, Cao's UKF).
 DEFAULT_ALPHA = 1e-3
@@ -52,15 +85,56 @@ DEFAULT_KAPPA = 0.0
 
 SIGMA_KINDS = ("merwe", "julier")
 
+#: Accepted range of the spread ``c = n + lambda`` (module docstring, "Accepted parameters").
+SPREAD_MIN = 1e-8
+SPREAD_MAX = 1e4
+#: Largest accepted ``beta``.
+BETA_MAX = 1e3
+# the spread bounds are applied with this relative slack, so that alpha = 1e-4 at n = 1
+# (c = 1e-8 up to one rounding) is inside
+_SPREAD_SLACK = 1e-9
 
-def _check_params(kind: str, alpha: float, beta: float, kappa: float, n: int):
-    check_choice(kind, "kind", SIGMA_KINDS)
-    if kind == "merwe" and not (np.isfinite(alpha) and alpha > 0.0):
-        raise ValueError(f"alpha must be a finite number > 0; got {alpha!r}")
-    if not np.isfinite(beta):
-        raise ValueError(f"beta must be finite; got {beta!r}")
-    if not np.isfinite(kappa) or n + kappa <= 0.0:
+
+def _check_params(kind, alpha, beta, kappa, n: int):
+    """The parameters as ``(kind, alpha, beta, kappa)`` floats, or ``ValueError``.
+
+    The rules are those of the module docstring; ``n >= 1`` is the number of uncertain inputs
+    (the spread and the PSD condition depend on it).
+    """
+    kind = check_choice(kind, "kind", SIGMA_KINDS)
+    alpha = check_finite(alpha, "alpha")
+    beta = check_finite(beta, "beta")
+    kappa = check_finite(kappa, "kappa")
+    if kind == "merwe" and not alpha > 0.0:
+        raise ValueError(f"alpha must be a finite number > 0; got {show(alpha)}")
+    if not n + kappa > 0.0:
         raise ValueError(f"kappa must be finite with n + kappa > 0 (n = {n}); got {kappa!r}")
+    c = alpha * alpha * (n + kappa) if kind == "merwe" else n + kappa
+    lo, hi = SPREAD_MIN * (1.0 - _SPREAD_SLACK), SPREAD_MAX * (1.0 + _SPREAD_SLACK)
+    if not lo <= c <= hi:
+        expr = "alpha^2 (n + kappa)" if kind == "merwe" else "n + kappa"
+        raise ValueError(
+            f"alpha and kappa must give a sigma-point spread {expr} in [{SPREAD_MIN:g}, "
+            f"{SPREAD_MAX:g}] (points 1e-4 to 100 standard deviations from the mean; with "
+            f"kappa = 0: alpha in [1e-4, 100] / sqrt(n)); got {c:.3g} for alpha={alpha!r}, "
+            f"kappa={kappa!r}, n={n}"
+        )
+    if kind == "merwe":
+        if beta > BETA_MAX:
+            raise ValueError(f"beta must be <= {BETA_MAX:g}; got {beta!r}")
+        beta_min = -alpha * alpha * kappa / n + 0.0  # + 0.0: no "-0" in the message
+        if beta < beta_min:
+            raise ValueError(
+                f"beta must be >= -alpha^2 kappa / n = {beta_min:g} (n = {n}) "
+                f"so that the centre covariance weight cannot make the output covariance "
+                f"indefinite; got {beta!r}"
+            )
+    elif kappa < 0.0:
+        raise ValueError(
+            f"kappa must be >= 0 for kind='julier': a negative centre weight kappa / (n + "
+            f"kappa) can make the output covariance indefinite; got {kappa!r}"
+        )
+    return kind, alpha, beta, kappa
 
 
 def sigma_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
@@ -68,9 +142,13 @@ def sigma_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
     """Spread ``c`` and weights of the ``2n + 1`` sigma points (eq 38-40).
 
     Returns ``(c, wm, wc)``: points are ``m +- sqrt(c) L[:, i]``; ``wm`` and ``wc`` are the
-    mean and covariance weights (length ``2n + 1``, ``sum(wm) == 1``).
+    mean and covariance weights (length ``2n + 1``, ``sum(wm) == 1``). ``n >= 1``; the
+    accepted ``alpha``, ``beta``, ``kappa`` are listed in the module docstring (spread
+    ``c`` in ``[1e-8, 1e4]``, ``beta <= 1e3``, and no parameters that can make the output
+    covariance indefinite); others raise ``ValueError`` naming the parameter.
     """
-    _check_params(kind, alpha, beta, kappa, n)
+    n = check_int(n, "n", 1)
+    kind, alpha, beta, kappa = _check_params(kind, alpha, beta, kappa, n)
     if kind == "merwe":
         lam = alpha * alpha * (n + kappa) - n
         c = n + lam
@@ -85,18 +163,23 @@ def sigma_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
     return c, wm, wc
 
 
-@functools.lru_cache(maxsize=64)
 def point_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
                   beta: float = DEFAULT_BETA, kappa: float = DEFAULT_KAPPA):
     """``(c, w, wc_sum)`` as plain floats: spread, weight of every non-centre point and the
     sum of the covariance weights -- all the centred accumulation (module docstring) needs.
 
-    Cached per parameter set. ``n = 0`` (no uncertain input, no points besides the centre)
+    Cached per parameter set (after the parameters are checked, so that a list or a bool
+    never reaches the cache). ``n = 0`` (no uncertain input, no points besides the centre)
     gives ``(1.0, 0.0, 2.0)``, which makes every centred sum vanish; the parameters are
-    still validated.
+    still validated (as for ``n = 1``). Accepted parameters as in :func:`sigma_weights`.
     """
+    n = check_int(n, "n", 0)
+    return _point_weights(n, *_check_params(kind, alpha, beta, kappa, max(n, 1)))
+
+
+@functools.lru_cache(maxsize=64)
+def _point_weights(n: int, kind: str, alpha: float, beta: float, kappa: float):
     if n == 0:
-        sigma_weights(1, kind, alpha, beta, kappa)
         return 1.0, 0.0, 2.0
     c, wm, wc = sigma_weights(n, kind, alpha, beta, kappa)
     return float(c), float(wm[-1]), float(wc.sum())
@@ -157,7 +240,9 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
     zero variance are held at their mean and left out of the point set, so ``n`` in the
     weights is the number of uncertain inputs; problems in a batch with different sets
     of uncertain inputs are transformed group by group, so a batch gives exactly the
-    results of a loop over its problems. Returns ``(mean_out, cov_out)``.
+    results of a loop over its problems. Returns ``(mean_out, cov_out)``; ``cov_out`` is
+    positive semi-definite for every ``fn`` because parameters that could make it indefinite
+    are rejected (accepted ranges in the module docstring).
     """
     if _validated is None:
         mean = as_vector(mean, "mean")
@@ -165,7 +250,7 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
     else:
         mean, cov, chol = _validated
     n = mean.shape[-1]
-    _check_params(kind, alpha, beta, kappa, n)
+    kind, alpha, beta, kappa = _check_params(kind, alpha, beta, kappa, max(n, 1))
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
     mean = np.broadcast_to(mean, (*shape, n))
     cov = np.broadcast_to(cov, (*shape, n, n))
