@@ -167,7 +167,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
             out_mean, out_cov = model.linearize(mean, cov)
         else:
             out_mean, out_cov = unscented_transform(
-                model.point, mean, cov,
+                model._point, mean, cov,
                 _validated=(mean, cov, np.broadcast_to(chol, cov.shape)),
                 **_sigma_params(params),
             )
@@ -208,8 +208,9 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
     c2 = np.broadcast_to(cov, (*shape, 6, 6)).reshape(n, 6, 6)
     if method == "sigma_point":
         sp = _sigma_params(params)
-        point_weights(0, **sp)  # validates the parameters, also for an empty batch
     if n == 0:  # an empty batch has no problems to validate or group
+        if method == "sigma_point":
+            point_weights(0, **sp)  # the parameters are still checked (as for n = 1)
         groups = ()
     else:
         m, s, mask, scale = batched.validate(m2, c2)

@@ -459,7 +459,11 @@ class TSCrossingModel:
         sub-area. Any leading batch shape is accepted, e.g. the sigma points of eq 55-57.
         Poor near parallel headings (see the module docstring).
         """
-        x = _check_inputs(x)
+        return self._point(_check_inputs(x))
+
+    def _point(self, x: np.ndarray) -> np.ndarray:
+        # :meth:`point` on checked inputs; the sigma-point method's points (which may lie a
+        # little beyond the input limits around a mean at the limit) come here directly
         return self._point_from_rules(x, *self._rules(x))
 
     def linearize(self, x, cov) -> tuple[np.ndarray, np.ndarray]:

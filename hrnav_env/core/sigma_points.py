@@ -63,7 +63,10 @@ the inverse and the Kalman filter). Each is a real number (not a bool), and
   ``(sum a_j)^2 <= 2n sum a_j^2``, with equality when all residuals agree (``y = x^2``), so it
   is non-negative for every set of images exactly when ``g >= -c / n``: for Merwe
   ``beta >= -alpha^2 kappa / n`` (``beta >= 0`` with ``kappa = 0``), for Julier ``kappa >= 0``
-  (a non-negative centre weight). Parameters outside this (e.g. ``beta = -1e6``, which gave
+  (a non-negative centre weight). The condition is checked again with the weights as
+  computed, because at small ``alpha`` their rounding (``eps / alpha^4`` in the margin) can
+  cross it: ``beta = 0`` is accepted at ``alpha = 0.1`` but not at ``1e-3``, where ``beta``
+  must exceed the bound by a little. Parameters outside this (e.g. ``beta = -1e6``, which gave
   ``cov[0, 0] = -1.3``) are rejected rather than the result projected: a projected
   covariance would no longer be the transformation of eq 42, and the caller asked for
   weights that cannot give one.
@@ -93,6 +96,10 @@ BETA_MAX = 1e3
 # the spread bounds are applied with this relative slack, so that alpha = 1e-4 at n = 1
 # (c = 1e-8 up to one rounding) is inside
 _SPREAD_SLACK = 1e-9
+# a computed PSD margin 1 + g n / c down to -1e-12 is rounding of an exact 0 (Julier with
+# kappa = 0, Merwe at the beta bound with alpha >~ 0.01): variances at most 1e-12 of the
+# point terms below 0
+_PSD_MARGIN = 1e-12
 
 
 def _check_params(kind, alpha, beta, kappa, n: int):
@@ -160,6 +167,17 @@ def sigma_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
     wm = np.full(2 * n + 1, 0.5 / c)
     wc = wm.copy()
     wm[0], wc[0] = w0m, w0c
+    # the PSD condition 1 + g n / c >= 0 once more with the weights as computed: for small
+    # alpha, c = n + lambda and sum(wc) carry rounding of relative size eps / alpha^2, which
+    # moves the margin by ~eps / alpha^4 (at alpha = 1e-4 and beta = 0, the exact bound for
+    # kappa = 0, a variance of y = x^2 came out at -0.5 times its terms)
+    margin = 1.0 + (float(wc.sum()) - 2.0) * (2 * n) * float(wm[-1])
+    if margin < -_PSD_MARGIN:
+        raise ValueError(
+            f"beta must exceed -alpha^2 kappa / n = {-alpha * alpha * kappa / n + 0.0:g} "
+            f"(n = {n}) by more than the weights' rounding at alpha = {alpha!r} so that the "
+            f"output covariance cannot be indefinite; got beta={beta!r}"
+        )
     return c, wm, wc
 
 
@@ -180,6 +198,7 @@ def point_weights(n: int, kind: str = "merwe", alpha: float = DEFAULT_ALPHA,
 @functools.lru_cache(maxsize=64)
 def _point_weights(n: int, kind: str, alpha: float, beta: float, kappa: float):
     if n == 0:
+        sigma_weights(1, kind, alpha, beta, kappa)  # all checks, as for n = 1
         return 1.0, 0.0, 2.0
     c, wm, wc = sigma_weights(n, kind, alpha, beta, kappa)
     return float(c), float(wm[-1]), float(wc.sum())
@@ -240,9 +259,10 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
     zero variance are held at their mean and left out of the point set, so ``n`` in the
     weights is the number of uncertain inputs; problems in a batch with different sets
     of uncertain inputs are transformed group by group, so a batch gives exactly the
-    results of a loop over its problems. Returns ``(mean_out, cov_out)``; ``cov_out`` is
-    positive semi-definite for every ``fn`` because parameters that could make it indefinite
-    are rejected (accepted ranges in the module docstring).
+    results of a loop over its problems. The parameters are checked for the number of
+    uncertain inputs they are used with (at least 1). Returns ``(mean_out, cov_out)``;
+    ``cov_out`` is positive semi-definite for every ``fn`` because parameters that could
+    make it indefinite are rejected (accepted ranges in the module docstring).
     """
     if _validated is None:
         mean = as_vector(mean, "mean")
@@ -250,13 +270,13 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
     else:
         mean, cov, chol = _validated
     n = mean.shape[-1]
-    kind, alpha, beta, kappa = _check_params(kind, alpha, beta, kappa, max(n, 1))
     shape = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2])
     mean = np.broadcast_to(mean, (*shape, n))
     cov = np.broadcast_to(cov, (*shape, n, n))
     chol = np.broadcast_to(chol, (*shape, n, n))
     mask = uncertain_mask(cov)
-    if mask.size == 0:  # an empty batch: one (empty) group
+    if mask.size == 0:  # an empty batch: one (empty) group, parameters checked as for n = 1
+        sigma_weights(1, kind, alpha, beta, kappa)
         return _transform_group(fn, mean, chol, np.zeros(n, dtype=bool), kind, alpha, beta,
                                 kappa)
     if shape == () or bool(np.all(mask == mask.reshape(-1, n)[0])):
@@ -281,7 +301,8 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean, cov, *,
 def _transform_group(fn, mean, chol, pattern, kind, alpha, beta, kappa):
     active = np.nonzero(pattern)[0]
     k = active.size
-    if k == 0:
+    if k == 0:  # no points: the parameters are still checked, as for n = 1
+        sigma_weights(1, kind, alpha, beta, kappa)
         y = fn(mean)
         return y, np.zeros((*y.shape, y.shape[-1]))
     c, wm, wc = sigma_weights(k, kind, alpha, beta, kappa)
