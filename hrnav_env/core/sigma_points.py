@@ -65,9 +65,11 @@ the inverse and the Kalman filter). Each is a real number (not a bool), and
   ``beta >= -alpha^2 kappa / n`` (``beta >= 0`` with ``kappa = 0``), for Julier ``kappa >= 0``
   (a non-negative centre weight). The condition is checked again with the weights as
   computed, because at small ``alpha`` their rounding (``eps / alpha^4`` in the margin) can
-  cross it: ``beta = 0`` is accepted at ``alpha = 0.1`` but not at ``1e-3``, where ``beta``
-  must exceed the bound by a little. Parameters outside this (e.g. ``beta = -1e6``, which gave
-  ``cov[0, 0] = -1.3``) are rejected rather than the result projected: a projected
+  cross it: ``beta = 0`` (the bound for ``kappa = 0``) is accepted for ``alpha >= 1e-3`` but
+  not at ``1e-4``, where ``beta`` must exceed the bound by about ``1e-7``. On the bound
+  itself a variance may fall below 0 by up to ``1e-4`` of its point terms (rounding).
+  Parameters outside this (e.g. ``beta = -1e6``, which gave ``cov[0, 0] = -1.3``) are
+  rejected rather than the result projected: a projected
   covariance would no longer be the transformation of eq 42, and the caller asked for
   weights that cannot give one.
 """
@@ -96,10 +98,12 @@ BETA_MAX = 1e3
 # the spread bounds are applied with this relative slack, so that alpha = 1e-4 at n = 1
 # (c = 1e-8 up to one rounding) is inside
 _SPREAD_SLACK = 1e-9
-# a computed PSD margin 1 + g n / c down to -1e-12 is rounding of an exact 0 (Julier with
-# kappa = 0, Merwe at the beta bound with alpha >~ 0.01): variances at most 1e-12 of the
-# point terms below 0
-_PSD_MARGIN = 1e-12
+# A computed PSD margin 1 + g n / c down to -1e-4 counts as rounding of an exact 0: on the
+# bound itself (Julier with kappa = 0; Merwe with beta = -alpha^2 kappa / n, e.g. the paper
+# module's beta = 0 at alpha = 1e-3, margin +-7e-5 for n = 1..6) a variance can then fall
+# below 0 by at most 1e-4 of its point terms. At alpha = 1e-4 the margin of beta = 0 is
+# -0.5 to -1.6, which is rejected.
+_PSD_MARGIN = 1e-4
 
 
 def _check_params(kind, alpha, beta, kappa, n: int):
