@@ -13,7 +13,10 @@ What each figure shows (static scenario: ``PAPER_INPUT``, headings noisy, positi
   Monte-Carlo draws of the headings as dots at their crossing values (black ``x_c``, red
   ``y_c``, as in the paper);
 * **Figure 9** (``fig09_surface_fuzzy30``) -- the same for the Takagi-Sugeno crossing model
-  (eq 7) with 30 deg sectors and Gaussian sets, dots at the fuzzy values of the same draws;
+  (eq 7) with 30 deg sectors and generalised-bell sets (the shape of the paper's 30 and 7.5
+  deg columns of Table 1), dots at the fuzzy values of the same draws; below them the
+  *difference* surfaces fuzzy minus exact as maps, where the paper's "very high deviation"
+  at 30 deg is visible (the surfaces themselves look alike at this scale);
 * **Figure 10** (``fig10_surface_fuzzy7_5``) -- the same with 7.5 deg sectors;
 * **Figure 11** (``fig11_sigma_input``) -- the heading sample cloud ``(phi_R, phi_H)`` with
   the 5 input sigma points ``s1 .. s5`` (eq 38-39; ``s1`` the mean) and the 1- and 2-sigma
@@ -64,7 +67,8 @@ DPI = 100
 #: Merwe parameters of the sigma points *drawn* in Figures 11-12 (see the module docstring).
 PLOT_SIGMA_PARAMS = {"kind": "merwe", "alpha": 1.0, "beta": 2.0, "kappa": 0.0}
 
-_FUZZY_MEMBERSHIP = "gaussian"
+#: Membership shape of Figures 9-10: the paper's Table 1 columns 1-4 are bell sets.
+FUZZY_MEMBERSHIP = "bell"
 _ROBOT_COLOUR = "tab:blue"
 _HUMAN_COLOUR = "tab:orange"
 _CROSS_COLOUR = "tab:red"
@@ -159,25 +163,41 @@ def _save(fig, out_dir: pathlib.Path, number: str, name: str, caption: str) -> F
 # ----------------------------------------------------------------------------- figures
 
 
-def _surface_figure(Figure, fn, draws: np.ndarray, window: float, grid: int, title: str):
+def heading_grid(window: float, grid: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(phi_R, phi_H)`` meshes (grid, grid) over ``+-window`` around the mean headings."""
+    phi_r = np.linspace(PAPER_INPUT[0] - window, PAPER_INPUT[0] + window, grid)
+    phi_h = np.linspace(PAPER_INPUT[1] - window, PAPER_INPUT[1] + window, grid)
+    return np.meshgrid(phi_r, phi_h, indexing="ij")
+
+
+def surface_difference(fn, window: float, grid: int) -> np.ndarray:
+    """``fn - exact`` crossing (grid, grid, 2) over :func:`heading_grid` (positions fixed)."""
+    pr, ph = heading_grid(window, grid)
+    x = _with_headings(np.stack((pr, ph), axis=-1))
+    return fn(x) - _exact(x)
+
+
+def _surface_figure(Figure, fn, draws: np.ndarray, window: float, grid: int, title: str,
+                    difference: bool = False):
     """Two 3-D control surfaces ``x_c, y_c`` of ``fn`` over the heading window, with dots.
 
     ``fn`` maps 6-input rows (..., 6) to crossing points (..., 2): eq 4 (exact) or eq 7
     (fuzzy). ``draws`` are the (N, 6) Monte-Carlo inputs, drawn at ``fn`` of themselves.
+    With ``difference`` a second row maps ``fn - exact`` over the same window, with the
+    draws' headings as dots, on one symmetric colour scale per coordinate.
     """
-    phi_r = np.linspace(PAPER_INPUT[0] - window, PAPER_INPUT[0] + window, grid)
-    phi_h = np.linspace(PAPER_INPUT[1] - window, PAPER_INPUT[1] + window, grid)
-    pr, ph = np.meshgrid(phi_r, phi_h, indexing="ij")
+    pr, ph = heading_grid(window, grid)
     surf = fn(_with_headings(np.stack((pr, ph), axis=-1)))
     dots = fn(draws)
 
     fig = _new_figure(Figure)
     fig.suptitle(title, fontsize=11)
+    rows = 2 if difference else 1
     for i, (sym, colour, cmap) in enumerate(
             (("x_{c}", "black", "Blues"), ("y_{c}", "red", "Greens"))):
         # computed_zorder=False: mplot3d's depth sort would otherwise bury the dots, which lie
         # exactly on the surface, under its polygons
-        ax = fig.add_subplot(1, 2, i + 1, projection="3d", computed_zorder=False)
+        ax = fig.add_subplot(rows, 2, i + 1, projection="3d", computed_zorder=False)
         ax.plot_surface(pr, ph, surf[..., i], cmap=cmap, alpha=0.75, linewidth=0.2,
                         edgecolor="0.5", antialiased=True, zorder=1)
         ax.scatter(draws[:, 0], draws[:, 1], dots[:, i], color=colour, s=2,
@@ -190,7 +210,26 @@ def _surface_figure(Figure, fn, draws: np.ndarray, window: float, grid: int, tit
         ax.view_init(elev=25, azim=-60)
         # the 3-D box leaves wide empty margins in a half-width panel; enlarge it a little
         ax.set_box_aspect(None, zoom=0.95)
-    fig.subplots_adjust(left=0.0, right=0.94, bottom=0.0, top=1.0, wspace=0.12)
+    if not difference:
+        fig.subplots_adjust(left=0.0, right=0.94, bottom=0.0, top=1.0, wspace=0.12)
+        return fig
+    diff = surface_difference(fn, window, grid)
+    fig.subplots_adjust(left=0.02, right=0.93, bottom=0.08, top=0.93, wspace=0.35,
+                        hspace=0.25)
+    for i, sym in enumerate(("x_{c}", "y_{c}")):
+        ax = fig.add_subplot(2, 2, 3 + i)
+        lim = max(float(np.max(np.abs(diff[..., i]))), 1e-12)
+        mesh = ax.pcolormesh(pr, ph, diff[..., i], cmap="RdBu_r", vmin=-lim, vmax=lim,
+                             shading="auto")
+        ax.scatter(draws[:, 0], draws[:, 1], s=1, color="black", alpha=0.5)
+        cb = fig.colorbar(mesh, ax=ax, fraction=0.08, pad=0.03)
+        cb.ax.tick_params(labelsize=7)
+        cb.set_label("m", fontsize=8)
+        ax.set_title(rf"fuzzy $-$ exact ${sym}$", fontsize=9)
+        ax.set_xlabel(r"$\varphi_R$ (rad)", fontsize=8)
+        ax.set_ylabel(r"$\varphi_H$ (rad)", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_aspect("equal")
     return fig
 
 
@@ -251,27 +290,53 @@ def _finish_plane(ax, xlabel: str, ylabel: str, title: str) -> None:
     ax.grid(alpha=0.3)
 
 
-def _side_offsets(pos: np.ndarray, ahead: np.ndarray, other: np.ndarray, size: float):
-    """Label offsets (points), (n, 2), of length ``size`` across the local direction of
-    motion ``pos -> ahead``, all on the side of the trajectory facing away from the other
-    agent: the crossings and heading lines lie between the agents, and one side for all
-    labels keeps them off the neighbouring positions."""
-    d = ahead - pos
-    n = np.stack((d[:, 1], -d[:, 0]), axis=-1)
-    n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
-    overall = pos[-1] - pos[0] if len(pos) > 1 else d[0]
-    side = np.array((overall[1], -overall[0]))
-    if np.dot(side, other.mean(axis=0) - pos.mean(axis=0)) > 0:
-        side = -side
-    n *= np.where(n @ side < 0, -1.0, 1.0)[:, None]
-    return size * n
+#: Distance (points) of a position label from its marker, and the directions tried.
+_LABEL_OFFSET_PT = 11.0
+_LABEL_DIRECTIONS = 24
 
 
-def _moving_figure(Figure, track, at_t, ahead, cross_exact, est, title):
-    """Floor plan of the moving scenario. ``ahead`` are the inputs a moment after ``t_i``,
-    used only to place labels beside each trajectory. Heading lines end at the exact
-    crossing of the mean paths (eq 4); the ellipses are centred on the sigma-point mean,
-    which differs from it by millimetres here."""
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points p (K, 2) from segments a -> b (M, 2): (K, M)."""
+    ab = b - a
+    den = np.maximum(np.einsum("md,md->m", ab, ab), 1e-12)
+    t = np.clip(np.einsum("kmd,md->km", p[:, None, :] - a[None], ab) / den, 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.hypot(*np.moveaxis(p[:, None, :] - nearest, -1, 0))
+
+
+def label_offsets(anchors: np.ndarray, segments: np.ndarray, radius: float,
+                  n_directions: int = _LABEL_DIRECTIONS) -> np.ndarray:
+    """Offsets (n, 2) of length ``radius`` that put each label clear of the drawing.
+
+    All in display units. For each anchor in turn, of ``n_directions`` directions the one
+    whose label centre is farthest from every segment (M, 2, 2) -- lines, trajectories,
+    ellipse pieces -- and from the other anchors and the labels placed so far.
+    """
+    ang = 2.0 * np.pi * np.arange(n_directions) / n_directions
+    dirs = radius * np.stack((np.cos(ang), np.sin(ang)), axis=-1)
+    placed: list[np.ndarray] = []
+    out = np.empty((len(anchors), 2))
+    for i, anchor in enumerate(anchors):
+        cand = anchor + dirs
+        score = _segment_distance(cand, segments[:, 0], segments[:, 1]).min(axis=1)
+        others = [q for j, q in enumerate(anchors) if j != i] + placed
+        if others:
+            d = np.hypot(*np.moveaxis(cand[:, None] - np.asarray(others)[None], -1, 0))
+            score = np.minimum(score, d.min(axis=1))
+        k = int(np.argmax(score))
+        out[i] = dirs[k]
+        placed.append(cand[k])
+    return out
+
+
+def _polyline_segments(xy: np.ndarray) -> np.ndarray:
+    return np.stack((xy[:-1], xy[1:]), axis=1)
+
+
+def _moving_figure(Figure, track, at_t, cross_exact, est, title):
+    """Floor plan of the moving scenario. Heading lines end at the exact crossing of the
+    mean paths (eq 4); the ellipses are centred on the sigma-point mean, which differs from
+    it by millimetres here. The position labels are placed by :func:`label_offsets`."""
     fig = _new_figure(Figure)
     # legend to the right of the plot: the equal-aspect floor plan is taller than wide
     ax = fig.add_axes((0.09, 0.08, 0.56, 0.85))
@@ -280,7 +345,8 @@ def _moving_figure(Figure, track, at_t, ahead, cross_exact, est, title):
     for i, x in enumerate(at_t):
         c = cross_exact[i]
         for j, colour in ((2, _ROBOT_COLOUR), (4, _HUMAN_COLOUR)):
-            ax.plot([x[j], c[0]], [x[j + 1], c[1]], "--", color=colour, lw=0.7, alpha=0.8)
+            ax.plot([x[j], c[0]], [x[j + 1], c[1]], "--", color=colour, lw=0.7, alpha=0.8,
+                    gid="heading line")
         e = _ellipse(est.mean[i], est.cov[i], 2.0)
         ax.plot(e[:, 0], e[:, 1], "-", color=_CROSS_COLOUR, lw=1.2,
                 label="crossing, 2-sigma ellipse\n(sigma points)" if i == 0 else None)
@@ -289,12 +355,34 @@ def _moving_figure(Figure, track, at_t, ahead, cross_exact, est, title):
     ax.scatter(at_t[:, 4], at_t[:, 5], s=25, color=_HUMAN_COLOUR, edgecolor="black", zorder=3,
                label="human at $t_1 .. t_5$")
     ax.scatter(est.mean[:, 0], est.mean[:, 1], s=12, color=_CROSS_COLOUR, zorder=3)
-    for j, k, colour in ((2, 4, _ROBOT_COLOUR), (4, 2, _HUMAN_COLOUR)):
-        offsets = _side_offsets(at_t[:, j:j + 2], ahead[:, j:j + 2], at_t[:, k:k + 2], 10.0)
-        for i, off in enumerate(offsets):
-            ax.annotate(f"$t_{i + 1}$", at_t[i, j:j + 2], xytext=tuple(off),
-                        textcoords="offset points", ha="center", va="center", fontsize=8,
-                        color=colour)
+    ax.plot([], [], "--", color="0.4", lw=0.8, label="heading lines")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title, fontsize=11)
+    ax.set_aspect("equal", adjustable="box")
+    ax.margins(0.08)
+    # fix the data-to-pixel map now, so that labels can be placed against the drawn lines
+    ax.autoscale_view()
+    ax.apply_aspect()
+    to_px = ax.transData.transform
+    segs = [_polyline_segments(to_px(track[:, j:j + 2])) for j in (2, 4)]
+    for i, x in enumerate(at_t):
+        for j in (2, 4):
+            segs.append(to_px(np.array([x[j:j + 2], cross_exact[i]]))[None])
+        segs.append(_polyline_segments(to_px(_ellipse(est.mean[i], est.cov[i], 2.0, 48))))
+    segments = np.concatenate(segs)
+    pt = fig.dpi / 72.0
+    anchors = np.concatenate((at_t[:, 2:4], at_t[:, 4:6]))
+    offsets = label_offsets(to_px(anchors), segments, _LABEL_OFFSET_PT * pt) / pt
+    n = len(at_t)
+    for i in range(2 * n):
+        colour = _ROBOT_COLOUR if i < n else _HUMAN_COLOUR
+        # white box above the lines: the label stays legible where a line still passes by
+        ax.annotate(f"$t_{i % n + 1}$", anchors[i], xytext=tuple(offsets[i]),
+                    textcoords="offset points", ha="center", va="center", fontsize=8,
+                    color=colour, zorder=5, gid="position label",
+                    bbox={"boxstyle": "round,pad=0.05", "fc": "white", "ec": "none",
+                          "alpha": 0.8})
     for i, x in enumerate(at_t):
         c = cross_exact[i]
         # crossing labels point away from the agents, where no heading line runs
@@ -303,12 +391,6 @@ def _moving_figure(Figure, track, at_t, ahead, cross_exact, est, title):
         ax.annotate(f"$x_c(t_{i + 1})$", est.mean[i], xytext=tuple(14.0 * d),
                     textcoords="offset points", ha="right" if d[0] < 0 else "left",
                     va="center", fontsize=8, color=_CROSS_COLOUR)
-    ax.plot([], [], "--", color="0.4", lw=0.8, label="heading lines")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(title, fontsize=11)
-    ax.set_aspect("equal", adjustable="box")
-    ax.margins(0.08)
     ax.legend(loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=8, framealpha=0.9)
     ax.grid(alpha=0.3)
     return fig
@@ -342,9 +424,19 @@ def _moving_std_figure(Figure, grid_t, sp, lin, times, mc, title):
 # ----------------------------------------------------------------------------- entry point
 
 
+def moving_figure(Figure, moving: MovingScenario, heading_std: float):
+    """Figure 13 of ``moving`` (not saved): see :func:`make_figures`."""
+    times = np.asarray(moving.times, dtype=np.float64)
+    track = moving.inputs_at(moving.time_grid(until=float(times.max())))
+    at_t = moving.inputs_at(times)
+    est_t = estimate_crossing(at_t, input_cov(heading_std), "sigma_point")
+    return _moving_figure(Figure, track, at_t, _exact(at_t), est_t,
+                          "Figure 13: moving robot and human")
+
+
 def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: float = 0.02,
                  moving: MovingScenario | None = None, window: float = 0.3,
-                 grid: int = 41) -> list[FigureInfo]:
+                 grid: int = 41, width_fraction: float | None = None) -> list[FigureInfo]:
     """Write the paper's Figures 8-14 as 800 x 600 PNGs into ``out_dir``.
 
     Parameters
@@ -367,6 +459,9 @@ def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: fl
         headings, where the crossing has a pole.
     grid : int >= 5
         Grid points per heading axis of the control surfaces.
+    width_fraction : float > 0 or None
+        Bell width ``a`` of Figures 9-10 as a fraction of the sector size; ``None``: the
+        fuzzy model's default (``sector / 2``). The report passes the width it fitted.
 
     Returns
     -------
@@ -387,6 +482,8 @@ def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: fl
     grid = check_int(grid, "grid", 5)
     window = check_positive(window, "window")
     heading_std = check_positive(heading_std, "heading_std")
+    if width_fraction is not None:
+        width_fraction = check_positive(width_fraction, "width_fraction")
     if moving is None:
         moving = MovingScenario()
     elif not isinstance(moving, MovingScenario):
@@ -402,18 +499,33 @@ def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: fl
     draws = _with_headings(headings)
     infos: list[FigureInfo] = []
 
+    def fuzzy(sector: float):
+        options = {} if width_fraction is None else {"width": width_fraction * sector}
+        return get_model(sector, FUZZY_MEMBERSHIP, **options)
+
     surfaces = (
         ("8", "fig08_surface_exact", _exact, "exact crossing (eq 4)", "the exact crossing"),
-        ("9", "fig09_surface_fuzzy30", get_model(30, _FUZZY_MEMBERSHIP).point,
+        ("9", "fig09_surface_fuzzy30", fuzzy(30.0).point,
          "fuzzy, 30° sectors (eq 7)", "the Takagi-Sugeno model (eq 7), 30° sectors"),
-        ("10", "fig10_surface_fuzzy7_5", get_model(7.5, _FUZZY_MEMBERSHIP).point,
+        ("10", "fig10_surface_fuzzy7_5", fuzzy(7.5).point,
          "fuzzy, 7.5° sectors (eq 7)", "the Takagi-Sugeno model (eq 7), 7.5° sectors"),
     )
+    width_text = ("a = sector / 2 (the default)" if width_fraction is None
+                  else f"a = {width_fraction:g} × sector")
     for number, name, fn, short, long in surfaces:
+        fuzzy_fig = number != "8"
         fig = _surface_figure(Figure, fn, draws, window, grid,
-                              f"Figure {number}: control surface, {short}")
-        fuzzy_note = (" Gaussian membership functions; the dots are the fuzzy values of the "
-                      "same draws." if number != "8" else "")
+                              f"Figure {number}: control surface, {short}",
+                              difference=fuzzy_fig)
+        fuzzy_note = ""
+        if fuzzy_fig:
+            d = np.hypot(*np.moveaxis(surface_difference(fn, window, grid), -1, 0))
+            dd = np.hypot(*np.moveaxis(fn(draws) - _exact(draws), -1, 0))
+            fuzzy_note = (f" Generalised-bell membership functions, {width_text}; the dots "
+                          "are the fuzzy values of the same draws. Bottom: the difference "
+                          "fuzzy minus exact, with the draws' headings as dots; its largest "
+                          f"size is {d.max():.3f} m over the window and {dd.max():.3f} m over "
+                          "the draws.")
         caption = (f"Control surfaces x_c and y_c of {long} over phi_R = "
                    f"{PAPER_INPUT[0]:g} ± {window:g} rad and phi_H = {PAPER_INPUT[1]:g} ± "
                    f"{window:g} rad (positions fixed), with {samples} "
@@ -450,10 +562,7 @@ def make_figures(out_dir, *, seed: int = 0, samples: int = 2000, heading_std: fl
     grid_t = moving.time_grid(until=float(times.max()))
     track = moving.inputs_at(grid_t)
     at_t = moving.inputs_at(times)
-    est_t = estimate_crossing(at_t, cov6, "sigma_point")
-    ahead = moving.inputs_at(times + 0.5 * moving.dt)
-    fig = _moving_figure(Figure, track, at_t, ahead, _exact(at_t), est_t,
-                         "Figure 13: moving robot and human")
+    fig = moving_figure(Figure, moving, heading_std)
     caption = (f"Robot and human trajectories (Section 6.2, heading mode "
                f"'{moving.heading_mode}'), their positions at t1 .. t5 = "
                f"{', '.join(f'{t:g}' for t in times)} s with dashed heading lines to the "

@@ -9,10 +9,25 @@ from __future__ import annotations
 
 # ----------------------------------------------------------------------------- Table 1
 #: Table 1 columns: (input std rad, membership, sector deg). The printed header is
-#: garbled; the fourth and fifth columns are both 7.5 deg at 0.02 rad (Gaussian and
-#: generalised bell, "columns 4 and 5"), the sixth is 7.5 deg bell at 0.05 rad (its
-#: non-fuzzy std 0.366 is 2.5 x the 0.02 rad value).
+#: garbled: "0.02 | Gauss, Bell Shaped (GB) | | | Gauss | 0.05 GB" over six columns. We read
+#: columns 1-4 as generalised-bell ("GB") sets at 60, 30, 15 and 7.5 deg, column 5 as
+#: Gaussian sets at 7.5 deg and column 6 as bell sets at 7.5 deg with 0.05 rad (its
+#: non-fuzzy std 0.366 is 2.5 x the 0.02 rad value). The text supports this reading: it
+#: says 0.02 rad "show a better match for Gaussian" sets, "see columns 4 and 5", and the
+#: paper's own fuzzy measured / computed std_xc is 0.225 / 0.126 in column 4 but 0.164 /
+#: 0.144 in column 5, so column 5 is the Gaussian one.
 TABLE1_COLUMNS = (
+    (0.02, "bell", 60.0),
+    (0.02, "bell", 30.0),
+    (0.02, "bell", 15.0),
+    (0.02, "bell", 7.5),
+    (0.02, "gaussian", 7.5),
+    (0.05, "bell", 7.5),
+)
+
+#: The other reading of the header (columns 1-4 Gaussian, column 5 bell), which the text
+#: contradicts; the report sets its agreement beside that of :data:`TABLE1_COLUMNS`.
+TABLE1_COLUMNS_GAUSSIAN_FIRST = (
     (0.02, "gaussian", 60.0),
     (0.02, "gaussian", 30.0),
     (0.02, "gaussian", 15.0),
@@ -20,6 +35,10 @@ TABLE1_COLUMNS = (
     (0.02, "bell", 7.5),
     (0.05, "bell", 7.5),
 )
+
+#: Sector sizes (deg) whose fuzzy "measured" values the membership width is fitted to: the
+#: coarse sectors are dominated by the fuzzy model's offset from the exact crossing.
+FINE_SECTORS = (15.0, 7.5)
 
 #: Table 1 rows, one value per column of :data:`TABLE1_COLUMNS`. ``computed`` is the
 #: (fuzzy) statistical linearization, ``measured`` a Monte-Carlo simulation of the

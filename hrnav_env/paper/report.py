@@ -29,14 +29,20 @@ import numpy as np
 from hrnav_env.cli import int_at_least
 
 from . import reference as ref
+from .scenario import DEFAULT_HEADING_MODE, HEADING_MODES, MovingScenario
 from .tables import (
+    FIT_SAMPLES,
+    HEADING_SEARCH_WINDOW,
     ReproductionConfig,
     Table1Column,
     Table2,
     Table3,
+    WidthFit,
     convergence_study,
+    fit_widths,
     relative_error,
     table1,
+    table1_widths,
     table2,
     table3,
 )
@@ -92,6 +98,13 @@ class Report:
     checks: list[tuple[str, bool, str]]
     runtime_s: float
     convergence: list[dict]
+    #: the membership widths: fitted for the reading used (``"used"``) and for the other
+    #: reading of Table 1 (``"gaussian_first"``); empty when ``width_fraction`` is fixed
+    width_fits: dict[str, dict[str, WidthFit]]
+    widths: dict[str, float | None]
+    #: the paper's qualitative claims, one per reading: (claim, reading, met, detail);
+    #: informational, they do not set the exit code (see :func:`_claims`)
+    claims: list[tuple[str, str, bool, str]]
 
     def to_dict(self) -> dict:
         return dict(
@@ -100,6 +113,11 @@ class Report:
             environment=_environment(),
             runtime_s=self.runtime_s,
             checks=[dict(name=n, passed=p, detail=d) for n, p, d in self.checks],
+            claims=[dict(claim=c, reading=r, met=m, detail=d) for c, r, m, d in self.claims],
+            table1_reading=[list(c) for c in ref.TABLE1_COLUMNS],
+            widths=self.widths,
+            width_fits={k: {m: f.to_dict() for m, f in v.items()}
+                        for k, v in self.width_fits.items()},
             table1=[c.to_dict() for c in self.t1],
             table2=self.t2.to_dict(),
             table3=self.t3.to_dict(),
@@ -143,25 +161,40 @@ DEVIATIONS = (
      "which matches the paper's Table 2 and its columns 1 and 5; the paper's columns 2-4 "
      "presumably come from runs at other operating points or seeds that it does not state."),
     ("Table 1: which columns are which",
-     "The printed header is garbled. We read columns 1-4 as Gaussian sets at 60, 30, 15 "
-     "and 7.5 degrees, column 5 as generalised-bell sets at 7.5 degrees (0.02 rad) and "
-     "column 6 as bell sets at 7.5 degrees with 0.05 rad (its non-fuzzy std 0.366 is 2.5 "
-     "times the 0.02 rad value). We compute the full grid (both shapes, all four sectors, "
-     "both input stds) and compare where the paper prints a value."),
+     "The printed header is garbled: '0.02 | Gauss, Bell Shaped (GB) | | | Gauss | 0.05 GB' "
+     "over six columns. We read columns 1-4 as generalised-bell sets at 60, 30, 15 and 7.5 "
+     "degrees, column 5 as Gaussian sets at 7.5 degrees (both 0.02 rad) and column 6 as bell "
+     "sets at 7.5 degrees with 0.05 rad (its non-fuzzy std 0.366 is 2.5 times the 0.02 rad "
+     "value). The text supports this reading and contradicts the other one (columns 1-4 "
+     "Gaussian, column 5 bell): it says that at 0.02 rad Gaussian sets match better, 'see "
+     "columns 4 and 5', and in the paper's own numbers the fuzzy measured std_xc is 79 % "
+     "above the computed one in column 4 (0.225 / 0.126) but only 14 % in column 5 (0.164 "
+     "/ 0.144), so column 5 is the Gaussian one. Our numbers agree: the evidence table under "
+     "Table 1 sets both readings side by side. Both of our Table 1 grids use this reading; "
+     "we compute the full grid (both shapes, all four sectors, both input stds) and "
+     "compare where the paper prints a value."),
     ("Table 1: membership widths and rules",
-     "The paper does not give the widths of its fuzzy sets. We use Gaussian sigma = "
-     "sector / 2 and bell a = sector / 2, b = 2 (neighbouring sets cross at 0.61 and 0.5), "
-     "normalised per axis (eq 7), with sub-area selection; rules whose two centres are "
-     "parallel (no consequent, a pole of eq 5) do not fire. The fuzzy numbers at 60 and 30 "
-     "degrees depend strongly on these choices: the fuzzy crossing there is 0.25-1.6 m "
-     "off the exact one, so they can only be compared qualitatively (both the paper and "
-     "we find them poor, with rho of the wrong sign at 60 degrees)."),
+     "The paper does not give the widths of its fuzzy sets. The fuzzy model's default "
+     "(Gaussian sigma and bell a = sector / 2, bell b = 2) is too smooth for the paper's "
+     "fine-sector fuzzy 'measured' values, e.g. 0.061 at 15 degrees against an exact 0.138. "
+     "We therefore fit one width per shape, as a fraction of the sector size, to the "
+     "paper's fuzzy measured std_xc and std_yc at 15 and 7.5 degrees (a 1-D grid search, "
+     "RMS relative residual; the fitted values, the residuals and the same fit for the "
+     "other column reading are given under Table 1) and use it for every sector of Table 1 "
+     "and in Figures 9-10. The sets are normalised per axis (eq 7), with sub-area "
+     "selection; rules whose two centres are parallel (no consequent, a pole of eq 5) do "
+     "not fire. The fuzzy numbers at 60 and 30 degrees depend strongly on these choices: "
+     "the fuzzy crossing there is far off the exact one, so they can only be compared "
+     "qualitatively (both the paper and we find them poor)."),
     ("Table 1: fuzzy 'measured'",
      "Read as Monte Carlo through the fuzzy crossing model (eq 7) with the same heading "
-     "draws as the non-fuzzy column. The fuzzy surface ripples between rule centres, so "
-     "its sample std can exceed the exact one even where the fuzzy linearization (eq 26) "
-     "is accurate (here 0.157 vs 0.145 m at 7.5 degrees Gaussian; the paper's 0.225 at 7.5 "
-     "degrees shows the same effect, larger)."),
+     "draws as the non-fuzzy column. The fuzzy surface ripples between rule centres (see "
+     "the difference surfaces of Figures 9-10), so its sample std can differ from the exact "
+     "one in either direction even where the fuzzy linearization (eq 26) is accurate: "
+     "narrower sets ripple more. With 0.02 rad heading noise the draws span about a third "
+     "of a 7.5 degree sector and a sixth of a 15 degree one, which is why the 15 degree "
+     "sample std falls below the exact one while the 7.5 degree one exceeds it, in the "
+     "paper as in ours; one width cannot match both exactly (the fit's residual)."),
     ("Position noise in the 6-input case",
      "The text gives sigma_xR = 0.02; the printed 8 x 8 covariance has 0.0004 on all six "
      "input variances, so 0.02 m is applied to all four position coordinates "
@@ -169,11 +202,17 @@ DEVIATIONS = (
     ("Table 2: the printed 6-input and 'direct solution' rows",
      "The 6-input row prints P(1,1) = 0.0235 (std 0.153, as the text under the 8 x 8 "
      "matrix says) but std_xc = 0.135 in the std column. The 'direct solution' row prints "
-     "a third covariance (0.0234 / 0.0151) for the same 0.02 rad headings, and its "
-     "measured covariance repeats the 2-input row's. We take the direct solution to be "
-     "the statistical linearization at 0.02 rad (the same as row 2) and report both our "
-     "inverse of it (exactly 0.02 / 0.02 rad) and our inverse of the paper's printed "
-     "direct P (0.0211 / 0.0181 rad, the paper prints 0.0215 / 0.0217)."),
+     "a third covariance (0.0234 / 0.0151) for the same 0.02 rad headings. We take the "
+     "direct solution to be the statistical linearization at 0.02 rad (the same as row 2) "
+     "and report both our inverse of it (exactly 0.02 / 0.02 rad) and our inverse of the "
+     "paper's printed direct P (0.0211 / 0.0181 rad, the paper prints 0.0215 / 0.0217)."),
+    ("Table 2: the 2-input measured covariance",
+     "The paper's 2-input row prints the measured covariance [0.0264, 0.0146; 0.0166], "
+     "digit for digit the 'direct solution' row's. It belongs to the direct row: "
+     "sqrt(0.0264) = 0.162 is the direct row's measured std_xc, while the 2-input row's own "
+     "measured std_xc is 0.144 (variance 0.0207, which ours, 0.0212, matches within 2.4 %). "
+     "This is an inconsistency of the paper (a copied cell), not Monte-Carlo scatter: at "
+     "any sample size that gives a std within 1 % of 0.144, the variance cannot be 0.0264."),
     ("Table 2: 'measured' of the inverse row",
      "The paper's inverse 'measured' covariance (1e-3 [[0.484, -0.019], [-0.019, 0.396]]) "
      "is read as the sample covariance of heading draws with the recovered stds; we "
@@ -186,15 +225,18 @@ DEVIATIONS = (
      "s (0.58 s is not a multiple of the 0.04 s step)."),
     ("Table 3: headings of the moving agents",
      "The printed start headings (1.78, 3.69 rad) are the static scenario's and lie 29 and "
-     "11 degrees off the printed start velocities (2.29, 3.89 rad). We use the headings "
-     "as the direction of motion throughout ('velocity' reading), so the crossing is that "
-     "of the lines the agents move along; the alternatives -- the printed start headings "
-     "until the first update at 1 s ('motion', the literal text) and the start headings "
-     "throughout ('fixed') -- are listed under Table 3. No reading reproduces the paper's "
-     "P. The 'velocity' and 'fixed' readings give stds that fall monotonically from t_1 to "
-     "t_5, by 24 % / 27 % and 24 % / 20 % (x / y), as the paper's do (24 % / 39 %); under "
-     "the literal reading std_yc rises from t_1 to t_2 (0.122 to 0.136 m) when the headings "
-     "jump to the direction of motion at 1 s."),
+     "11 degrees off the printed start velocities (2.29, 3.89 rad). We use the text read "
+     "literally ('motion', the default): the printed start headings until the first update "
+     "at 1 s, then the direction of motion. It is the closest reading at t_1. The "
+     "alternatives -- the headings as the direction of motion throughout ('velocity', the "
+     "crossing of the lines the agents move along) and the start headings throughout "
+     "('fixed') -- are listed under Table 3. No reading reproduces the paper's P, and no "
+     "heading pair does either: a search over all heading pairs within 0.7 rad of the "
+     "reading's headings, at the stated positions and 0.02 rad noise, leaves a residual of "
+     "several per cent at every instant (table under Table 3). The paper reports stds that "
+     "fall at every instant from t_1 to t_5 (24 % / 39 %, x / y); so do the 'velocity' and "
+     "'fixed' readings, but under the literal reading std_yc rises from t_1 to t_2 when the "
+     "headings jump to the direction of motion at 1 s (see the claims)."),
     ("Table 3: 2 inputs and the Kalman filter",
      "Section 6.2 titles the example 'two-inputs-two-outputs': heading noise 0.02 rad on "
      "both headings, positions known. The 'computed' covariance is the sigma-point "
@@ -212,9 +254,9 @@ DEVIATIONS = (
      "parallel and the plain sample moments converge (the robust estimates agree within "
      "their errors). Below a margin of 5 the report switches to the robust estimates and "
      "says so in the table. The paper's measured values scatter around its computed ones "
-     "by up to 24 % (Table 2, measured P(1,1) 0.0264 vs 0.0213), more than any sampling "
-     "error at our sample sizes; its measured covariances and stds are also mutually "
-     "inconsistent (sqrt(0.0264) = 0.162, printed 0.144)."),
+     "by up to 18 % (Table 3, t_5, measured P(1,1) 0.0102 vs 0.0125), more than any "
+     "sampling error at our sample sizes would explain (the 2-input row's 0.0264 is a "
+     "copied cell, see the deviation on the 2-input measured covariance)."),
 )
 
 _DEV = {title: i + 1 for i, (title, _) in enumerate(DEVIATIONS)}
@@ -299,6 +341,9 @@ def _table2_reason(key: str, what: str, quantity: str) -> str:
         return _see("Table 2: 'measured' of the inverse row")
     if key in ("6in_sigma", "direct"):
         return _see("Table 2: the printed 6-input and 'direct solution' rows")
+    if what == "measured" and key == "2in_sigma" and quantity.startswith("P"):
+        return ("the paper's covariance here is the direct-solution row's, copied; "
+                + _see("Table 2: the 2-input measured covariance"))
     if what == "measured":
         return _see("Monte-Carlo sample size and heavy tails")
     return ""
@@ -375,12 +420,63 @@ def _checks(t1: list[Table1Column], t2: Table2, t3: Table3) -> list[tuple[str, b
                            "crossing error " + ", ".join(f"{e:.4f}" for e in errs)
                            + " m; surface RMS " + ", ".join(f"{e:.4f}" for e in rms) + " m "
                            "(sectors " + ", ".join(f"{c.sector_deg:g}" for c in cols) + ")"))
+    # Regression check of the moving scenario, true under every heading reading: after the
+    # first heading update (t2 on) the headings follow the motion, so as the agents close
+    # in the stds fall at every instant, and overall t5 < t1. Whether they also fall from
+    # t1 to t2 depends on the reading: that is the paper's claim, see _claims.
     for i, q in enumerate(("std_xc", "std_yc")):
         s = [r.sigma_point.std[i] for r in t3.rows]
-        checks.append((f"Table 3: computed {q} falls from t1 to t5",
-                       all(a > b for a, b in itertools.pairwise(s)),
-                       " > ".join(f"{v:.3f}" for v in s)))
+        checks.append((f"Table 3 ('{t3.heading_mode}'): computed {q} falls from t2 to t5 and "
+                       "is smaller at t5 than at t1",
+                       all(a > b for a, b in itertools.pairwise(s[1:])) and s[-1] < s[0],
+                       ", ".join(f"{v:.3f}" for v in s) + " (t1 .. t5)"))
     return checks
+
+
+def _falls(s) -> bool:
+    return all(a > b for a, b in itertools.pairwise(s))
+
+
+def _claims(t1: list[Table1Column], t3: Table3) -> list[tuple[str, str, bool, str]]:
+    """The paper's qualitative claims, tested on our numbers, per reading where one applies.
+
+    Unlike :func:`_checks` these do not set the exit code: a claim that our reproduction
+    does not meet (under the default reading or another) is a finding about the paper or
+    about the reading, not a regression of the library. They are reported as met or not.
+    """
+    claims = []
+    text = ("Table 3: the output stds decrease as the agents approach the crossing "
+            "(Section 6.2; the paper's std_xc and std_yc fall at every instant t1 -> t5)")
+    by_mode = {t3.heading_mode: [r.sigma_point.std.tolist() for r in t3.rows]}
+    by_mode.update({m: [a["std"] for a in alt] for m, alt in t3.alternatives.items()})
+    for mode in HEADING_MODES:
+        stds = np.asarray(by_mode[mode])
+        met = _falls(stds[:, 0]) and _falls(stds[:, 1])
+        detail = "; ".join(f"{q} " + ", ".join(f"{v:.3f}" for v in stds[:, i])
+                           for i, q in enumerate(("std_xc", "std_yc")))
+        if not met:
+            rises = [f"{q} t{k + 1} -> t{k + 2} ({stds[k, i]:.3f} -> {stds[k + 1, i]:.3f})"
+                     for i, q in enumerate(("std_xc", "std_yc"))
+                     for k in range(len(stds) - 1) if stds[k + 1, i] >= stds[k, i]]
+            detail += "; rises: " + ", ".join(rises)
+        label = mode + (" (used)" if mode == t3.heading_mode else "")
+        claims.append((text, label, bool(met), detail))
+    # Table 1 text: "low input standard deviations (0.02 rad) show a better match for
+    # Gaussian membership functions, and higher input standard deviations (0.05 rad)
+    # require Gaussian bell-shaped membership functions" (columns 4 and 5)
+    fine = {(c.input_std, c.membership): c for c in t1 if c.sector_deg == 7.5}
+
+    def mismatch(c: Table1Column) -> float:
+        return float(np.max(np.abs(c.fuzzy_measured.std / c.fuzzy_computed.std - 1.0)))
+
+    for std, better, worse in ((0.02, "gaussian", "bell"), (0.05, "bell", "gaussian")):
+        if (std, better) not in fine or (std, worse) not in fine:
+            continue
+        a, b = mismatch(fine[(std, better)]), mismatch(fine[(std, worse)])
+        claims.append((f"Table 1: at {std:g} rad and 7.5 deg, {better} sets match better "
+                       f"than {worse} sets (fuzzy measured vs computed std)", "–", a < b,
+                       f"largest |measured / computed - 1|: {better} {a:.1%}, {worse} {b:.1%}"))
+    return claims
 
 
 # ----------------------------------------------------------------------------- build
@@ -391,22 +487,30 @@ def build_report(config: ReproductionConfig | None = None, out_dir=None, *,
     """Compute Tables 1-3 (and, with ``figures``, draw Figures 8-14 into ``out_dir``)."""
     config = ReproductionConfig() if config is None else config
     t0 = time.perf_counter()
-    t1 = table1(config)
+    fits: dict[str, dict[str, WidthFit]] = {}
+    if config.width_fraction is None:
+        cache: dict = {}
+        fits["used"] = fit_widths(config, ref.TABLE1_COLUMNS, cache)
+        fits["gaussian_first"] = fit_widths(config, ref.TABLE1_COLUMNS_GAUSSIAN_FIRST, cache)
+    widths = table1_widths(config, fits.get("used"))
+    t1 = table1(config, widths)
     t2 = table2(config)
     t3 = table3(config)
     figs = []
     if figures:
         if out_dir is None:
             raise ValueError("out_dir is required when figures=True")
-        from .figures import make_figures
+        from .figures import FUZZY_MEMBERSHIP, make_figures
 
         figs = make_figures(out_dir, seed=config.seed,
                             samples=min(config.samples, 2000),
-                            heading_std=config.heading_std)
+                            heading_std=config.heading_std,
+                            moving=MovingScenario(heading_mode=config.heading_mode),
+                            width_fraction=widths.get(FUZZY_MEMBERSHIP))
     comparisons = _compare_table1(t1) + _compare_table2(t2) + _compare_table3(t3)
     conv = convergence_study(config)
     return Report(config, t1, t2, t3, figs, comparisons, _checks(t1, t2, t3),
-                  time.perf_counter() - t0, conv)
+                  time.perf_counter() - t0, conv, fits, widths, _claims(t1, t3))
 
 
 # ----------------------------------------------------------------------------- markdown
@@ -480,14 +584,96 @@ def _md_table1(rep: Report) -> str:
     nfull = _table(["input std (rad)", "non-fuzzy computed σ_xc / σ_yc / ρ",
                     "non-fuzzy measured (± SE)"], nf_rows)
     return (
+        "Column reading: " + _reading_text(ref.TABLE1_COLUMNS) + " (see the deviations; the "
+        "other reading, columns 1-4 Gaussian and column 5 bell, is contradicted by the "
+        "text). Membership widths: " + _widths_text(rep) + ".\n\n"
         "Paper's six columns (cells: paper / ours, relative difference; bold above 10 %):\n\n"
-        + main + "\n\nOur full grid. *Crossing error*: distance of the fuzzy crossing (eq 7) "
+        + main + "\n\n" + _md_reading_evidence(rep) + "\n\n" + _md_width_fit(rep)
+        + "\n\nOur full grid. *Crossing error*: distance of the fuzzy crossing (eq 7) "
         "from the exact one at the scenario; *surface RMS error*: the same distance, RMS "
         "over a ±3σ heading grid (where the draws fall); *cov. error*: relative Frobenius "
         "error of the fuzzy computed covariance (eq 26) against the exact linearization. "
         "Measured values ± one standard error.\n\n" + full + "\n\nNon-fuzzy reference "
         "(the same for every sector):\n\n" + nfull
     )
+
+
+def _reading_text(columns) -> str:
+    return ", ".join(f"column {i + 1} = {m} {sec:g}° at {std:g} rad"
+                     for i, (std, m, sec) in enumerate(columns))
+
+
+def _widths_text(rep: Report) -> str:
+    parts = []
+    for m, f in rep.widths.items():
+        what = "sigma" if m == "gaussian" else "a" if m == "bell" else "width"
+        if f is None:
+            parts.append(f"{m}: the fuzzy model's default")
+        else:
+            how = "fitted" if rep.width_fits else "set by --width-fraction"
+            parts.append(f"{m} {what} = {f:g} × sector ({how})")
+    return "; ".join(parts)
+
+
+def _fuzzy_values(c: Table1Column) -> list[float]:
+    return [*c.fuzzy_computed.std, c.fuzzy_computed.rho, *c.fuzzy_measured.std,
+            c.fuzzy_measured.rho]
+
+
+def _md_reading_evidence(rep: Report) -> str:
+    """Columns 4 and 5 under both readings: the paper's own ratio and our agreement."""
+    grid = {(c.input_std, c.membership, c.sector_deg): c for c in rep.t1}
+    keys = [("fuzzy", w, q) for w in ("computed", "measured") for q in ("std_xc", "std_yc",
+                                                                         "rho")]
+    rows = []
+    for name, cols in (("used", ref.TABLE1_COLUMNS),
+                       ("other (columns 1-4 Gaussian)", ref.TABLE1_COLUMNS_GAUSSIAN_FIRST)):
+        cells = [name]
+        for i in (3, 4):
+            c = grid.get(cols[i])
+            if c is None:
+                cells.append("–")
+                continue
+            paper = [ref.TABLE1[k][i] for k in keys]
+            rel = [abs(relative_error(o, p)) for o, p in zip(_fuzzy_values(c), paper,
+                                                             strict=True)]
+            cells.append(f"{cols[i][1]}: largest {max(rel):.1%}, RMS "
+                         f"{math.sqrt(np.mean(np.square(rel))):.1%}")
+        rows.append(cells)
+    p_ratio = [ref.TABLE1[("fuzzy", "measured", "std_xc")][i]
+               / ref.TABLE1[("fuzzy", "computed", "std_xc")][i] for i in (3, 4)]
+    return (
+        "Which column is which (the text: at 0.02 rad Gaussian sets match better, 'see "
+        "columns 4 and 5'). The paper's own fuzzy measured / computed σ_xc is "
+        f"{p_ratio[0]:.2f} in column 4 and {p_ratio[1]:.2f} in column 5, so column 5 is the "
+        "better-matching, Gaussian one. Our six fuzzy numbers (σ_xc, σ_yc, ρ computed and "
+        "measured) against the paper's, at the widths used, under each reading:\n\n"
+        + _table(["reading", "column 4 (7.5°, 0.02 rad)", "column 5 (7.5°, 0.02 rad)"], rows))
+
+
+def _md_width_fit(rep: Report) -> str:
+    if not rep.width_fits:
+        return ("Membership widths fixed by the configuration (width_fraction = "
+                f"{rep.config.width_fraction:g}); no fit.")
+    rows = []
+    for name, fits in (("used", rep.width_fits["used"]),
+                       ("other (columns 1-4 Gaussian)", rep.width_fits["gaussian_first"])):
+        for m, f in fits.items():
+            at_half = dict(f.curve).get(0.5)
+            rows.append([name, m, ", ".join(str(i + 1) for i in f.columns), str(f.n_values),
+                         f"{f.fraction:g}", f"{f.residual:.1%}",
+                         f"{at_half:.1%}" if at_half is not None else "–"])
+    fr = [c[0] for c in next(iter(rep.width_fits["used"].values())).curve]
+    return (
+        "Membership width fit: for each shape, the width (Gaussian σ, bell a) as a fraction "
+        f"of the sector, on a grid {fr[0]:g} .. {fr[-1]:g} (step {fr[1] - fr[0]:g}), that "
+        "minimises the RMS relative difference between our fuzzy measured σ_xc, σ_yc and "
+        "the paper's at its 15° and 7.5° columns of that shape (Monte Carlo with "
+        f"{min(rep.config.samples, FIT_SAMPLES):,} draws of the same seed). The fitted "
+        "width of the reading used applies to every sector of Table 1 and to Figures 9-10:\n\n"
+        + _table(["reading", "membership", "paper columns", "numbers fitted",
+                  "fitted width / sector", "residual (RMS)", "residual at width = sector / 2"],
+                 rows))
 
 
 def _md_table2(rep: Report) -> str:
@@ -578,8 +764,27 @@ def _md_table3(rep: Report) -> str:
     tracked = _table(["t (s)", "computed σ_xc / σ_yc (median)", "measured σ_xc / σ_yc",
                       "bias x_c / y_c (m)", "robot heading std: filter / actual (rad)"],
                      tr_rows)
+    hs = rep.t3.heading_search
+    hs_rows = [[f"{h['time']:.2f}", f"({h['used_headings'][0]:.3f}, {h['used_headings'][1]:.3f})",
+                f"{h['used_residual']:.1%}",
+                f"({h['best_headings'][0]:.3f}, {h['best_headings'][1]:.3f})",
+                _mat(h["best_cov"]), _mat(ref.TABLE3[k]["P"]), f"{h['best_residual']:.1%}"]
+               for k, h in enumerate(hs)]
+    best = min(h["best_residual"] for h in hs) if hs else math.nan
+    search = (
+        "Is there a heading pair that reproduces the paper's P? At each instant, at the "
+        f"stated positions and {rep.config.heading_std:g} rad heading noise, every pair "
+        f"within ±{HEADING_SEARCH_WINDOW:g} rad of the reading's headings (grid step 0.005 "
+        "rad, then 0.0005 rad around the best; linearization) against the printed P, as "
+        "the relative Frobenius residual |P - P_paper| / |P_paper|. The smallest residual "
+        f"over all instants is {best:.1%}: **no heading pair reproduces the paper's P** at "
+        "the stated positions with this noise.\n\n"
+        + _table(["t (s)", f"'{rep.t3.heading_mode}' headings (rad)", "residual there",
+                  "best headings (rad)", "P at the best", "P (paper)", "best residual"],
+                 hs_rows))
     return (main + "\n\nComputed σ_xc / σ_yc under the three readings of the headings "
-            "(see the deviations):\n\n" + alt + "\n\n**With the Kalman filter.** The same "
+            "(see the deviations):\n\n" + alt + "\n\n" + search
+            + "\n\n**With the Kalman filter.** The same "
             "motion, but the headings and positions are not known: each agent is measured "
             f"every {tr['dt']:g} s (noise {tr['heading_std_meas']:g} rad, "
             f"{tr['position_std_meas']:g} m per coordinate) and tracked by an unscented "
@@ -617,6 +822,9 @@ def to_markdown(rep: Report, *, figures: bool = True) -> str:
     env = _environment()
     checks = "\n".join(f"- {'PASS' if ok else 'FAIL'}: {name} — {detail}"
                        for name, ok, detail in rep.checks)
+    claims = "\n".join(f"- {'MET' if met else 'NOT MET'}: {claim}"
+                       + (f", reading '{reading}'" if reading != "–" else "") + f" — {detail}"
+                       for claim, reading, met, detail in rep.claims)
     flagged = [c for c in rep.comparisons if c.flagged]
     n_all = len(rep.comparisons)
     flag_rows = [[c.table, c.row, c.column, c.quantity, f"{c.paper:.4g}", f"{c.ours:.4g}",
@@ -630,7 +838,9 @@ def to_markdown(rep: Report, *, figures: bool = True) -> str:
         "paper's printed value.",
         "",
         f"Generated by `python -m hrnav_env.paper --samples {cfg.samples} --seed {cfg.seed}"
-        + ("" if cfg.heading_mode == "velocity" else f" --heading-mode {cfg.heading_mode}")
+        + ("" if cfg.heading_mode == DEFAULT_HEADING_MODE
+           else f" --heading-mode {cfg.heading_mode}")
+        + ("" if cfg.width_fraction is None else f" --width-fraction {cfg.width_fraction:g}")
         + "` "
         f"(hrnav {env['hrnav']}, Python {env['python']}, numpy {env['numpy']}) in "
         f"{rep.runtime_s:.1f} s. Scenario (Section 6): x_R = (2, 0) m, x_H = (4, 10) m, "
@@ -641,7 +851,17 @@ def to_markdown(rep: Report, *, figures: bool = True) -> str:
         "",
         "## Checks",
         "",
+        "Regression checks of the reproduction: the command exits 1 if one fails.",
+        "",
         checks,
+        "",
+        "## The paper's claims",
+        "",
+        "The paper's qualitative statements, tested on our numbers (per reading where the "
+        "reading matters). Informational: a claim not met is a finding about the paper or a "
+        "reading, not a failure of the reproduction, and does not set the exit code.",
+        "",
+        claims,
         "",
         "## Table 1 — fuzzy vs non-fuzzy statistical linearization",
         "",
@@ -688,7 +908,9 @@ def tables_text(rep: Report) -> str:
         "Table 1\n\n" + _md_table1(rep), "Table 2\n\n" + _md_table2(rep),
         "Table 3\n\n" + _md_table3(rep),
         "Checks\n\n" + "\n".join(f"{'PASS' if ok else 'FAIL'}: {n} — {d}"
-                                 for n, ok, d in rep.checks)))
+                                 for n, ok, d in rep.checks),
+        "The paper's claims\n\n" + "\n".join(f"{'MET' if m else 'NOT MET'}: {c} [{r}] — {d}"
+                                               for c, r, m, d in rep.claims)))
 
 
 # ----------------------------------------------------------------------------- command line
@@ -709,13 +931,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true",
                         help="also write report.json and print it instead of the tables")
     parser.add_argument("--no-figures", action="store_true", help="skip Figures 8-14")
-    parser.add_argument("--heading-mode", default="velocity",
-                        choices=("velocity", "motion", "fixed"),
-                        help="reading of the moving scenario's headings (default velocity)")
+    parser.add_argument("--heading-mode", default=DEFAULT_HEADING_MODE, choices=HEADING_MODES,
+                        help="reading of the moving scenario's headings (default "
+                             f"{DEFAULT_HEADING_MODE}, the text read literally)")
+    parser.add_argument("--width-fraction", type=float, default=None,
+                        help="Gaussian sigma / bell a of Table 1 and Figures 9-10 as a "
+                             "fraction of the sector size (default: fitted to the paper; "
+                             "0.5 is the fuzzy model's default)")
     args = parser.parse_args(argv)
     try:
         config = ReproductionConfig(seed=args.seed, samples=args.samples,
-                                    heading_mode=args.heading_mode)
+                                    heading_mode=args.heading_mode,
+                                    width_fraction=args.width_fraction)
         args.out.mkdir(parents=True, exist_ok=True)
         rep = build_report(config, args.out, figures=not args.no_figures)
     except (ValueError, ImportError) as exc:

@@ -19,14 +19,14 @@ Interpretations (the paper leaves them open; the report lists them):
 * **velocity update per second**, not per 0.04 s step: ``1.2`` per step would multiply
   ``ydot_R`` by ``1.2^25 ~ 95`` every second. Between updates the velocity is constant,
   so positions are evaluated exactly at any instant (``0.58`` s is not a multiple of 0.04 s);
-* **headings** (``heading_mode``): ``"velocity"`` (default) -- the heading is always the
-  direction of motion, so it changes every second with the velocity, and the crossing is
-  that of the lines the agents actually move along; the printed start headings are then
-  not used (they are the static scenario's and lie 29 and 11 degrees off the printed start
-  velocities). ``"motion"`` -- the text read literally: the printed start headings until
-  the first update at 1 s, then the direction of the velocity of the second that begins;
-  during the first second the agents move off their heading lines, and the crossing jumps
-  at 1 s. ``"fixed"`` -- the start headings throughout.
+* **headings** (``heading_mode``): ``"motion"`` (default, :data:`DEFAULT_HEADING_MODE`) --
+  the text read literally: the printed start headings until the first update at 1 s, then
+  the direction of the velocity of the second that begins; during the first second the
+  agents move off their heading lines, and the crossing jumps at 1 s. ``"velocity"`` -- the
+  heading is always the direction of motion, so it changes every second with the velocity,
+  and the crossing is that of the lines the agents actually move along; the printed start
+  headings are then not used (they are the static scenario's and lie 29 and 11 degrees off
+  the printed start velocities). ``"fixed"`` -- the start headings throughout.
 
 Numpy only, like :mod:`hrnav_env.core`.
 """
@@ -48,6 +48,8 @@ PAPER_HEADING_STD = 0.02
 PAPER_POSITION_STD = 0.02
 
 HEADING_MODES = ("velocity", "motion", "fixed")
+#: The literal reading of Section 6.2 (closest to the paper's Table 3 at t_1).
+DEFAULT_HEADING_MODE = "motion"
 
 
 def input_cov(heading_std: float, position_std: float = 0.0) -> np.ndarray:
@@ -93,7 +95,7 @@ class MovingScenario:
     update_period: float = 1.0
     dt: float = 0.04
     times: tuple[float, ...] = (0.58, 1.58, 2.58, 3.58, 4.58)
-    heading_mode: str = "velocity"
+    heading_mode: str = DEFAULT_HEADING_MODE
 
     def __post_init__(self) -> None:
         if self.heading_mode not in HEADING_MODES:

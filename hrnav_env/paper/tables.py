@@ -31,7 +31,7 @@ import numpy as np
 
 from hrnav_env.core import estimate_crossing
 from hrnav_env.core._checks import check_int, check_positive, psd_cholesky
-from hrnav_env.core.fuzzy import _check_membership, _check_sector, get_model
+from hrnav_env.core.fuzzy import TSCrossingModel, _check_membership, _check_sector, get_model
 from hrnav_env.core.geometry import crossing_point
 from hrnav_env.core.inverse import (
     linearization_inverse,
@@ -46,8 +46,10 @@ from hrnav_env.core.monte_carlo import (
 )
 from hrnav_env.core.sigma_points import sigma_points, sigma_weights
 
-from .reference import TABLE1_COLUMNS, TABLE2
+from . import reference as ref
+from .reference import FINE_SECTORS, TABLE1_COLUMNS, TABLE2
 from .scenario import (
+    DEFAULT_HEADING_MODE,
     HEADING_MODES,
     PAPER_HEADING_STD,
     PAPER_INPUT,
@@ -61,6 +63,21 @@ MIN_PARALLEL_MARGIN = 5.0
 
 #: Largest number of (query, rule) pairs a fuzzy Monte-Carlo block evaluates at once.
 _FUZZY_BLOCK = 2_000_000
+
+#: Membership widths (Gaussian sigma, bell a) tried by :func:`fit_widths`, as fractions of
+#: the sector size: 0.2 .. 0.75 in steps of 0.025 (0.5 is the fuzzy model's default).
+WIDTH_FRACTIONS = tuple(round(0.2 + 0.025 * i, 3) for i in range(23))
+
+#: Monte-Carlo draws per evaluation of :func:`fit_widths`. The fit separates residuals of
+#: 10 % and more; at 2,000 draws a std has a relative standard error of about 1.6 %.
+FIT_SAMPLES = 2000
+
+#: Memberships whose width :func:`fit_widths` fits (the paper's two shapes).
+FITTED_MEMBERSHIPS = ("gaussian", "bell")
+
+#: Accepted :attr:`ReproductionConfig.width_fraction`: narrower sets leave gaps between the
+#: rule centres, wider ones blur neighbouring sectors into one.
+WIDTH_FRACTION_RANGE = (0.05, 2.0)
 
 
 @dataclass(frozen=True)
@@ -88,8 +105,12 @@ class ReproductionConfig:
         Independent Kalman-filter runs of the tracked moving scenario (>= 10).
     heading_mode : str
         How the moving scenario's headings follow the motion (see
-        :mod:`hrnav_env.paper.scenario`; default ``"velocity"``, the heading is the
-        direction of motion).
+        :mod:`hrnav_env.paper.scenario`; default ``"motion"``, the text read literally).
+    width_fraction : float or None
+        Width of the Gaussian (sigma) and bell (a) sets as a fraction of the sector size,
+        for Table 1 and Figures 9-10. ``None`` (default): fitted per shape to the paper's
+        fine-sector values (:func:`fit_widths`); ``0.5`` is the fuzzy model's default.
+        Triangular sets always use their default width.
     """
 
     seed: int = 0
@@ -100,7 +121,8 @@ class ReproductionConfig:
     sectors: tuple[float, ...] = (60.0, 30.0, 15.0, 7.5)
     memberships: tuple[str, ...] = ("gaussian", "bell")
     filter_runs: int = 500
-    heading_mode: str = "velocity"
+    heading_mode: str = DEFAULT_HEADING_MODE
+    width_fraction: float | None = None
 
     def __post_init__(self) -> None:
         check_int(self.seed, "seed", 0)
@@ -124,6 +146,12 @@ class ReproductionConfig:
                 except ValueError as exc:
                     raise ValueError(f"{field_name}: {exc}") from None
         MovingScenario(heading_mode=self.heading_mode)  # validates heading_mode
+        if self.width_fraction is not None:
+            lo, hi = WIDTH_FRACTION_RANGE
+            f = check_positive(self.width_fraction, "width_fraction")
+            if not lo <= f <= hi:
+                raise ValueError(f"width_fraction must be in [{lo:g}, {hi:g}] (width / sector "
+                                 f"size); got {self.width_fraction!r}")
 
 
 # ----------------------------------------------------------------------------- moments
@@ -269,6 +297,105 @@ def convergence_study(config: ReproductionConfig | None = None) -> list[dict]:
     return out
 
 
+# ----------------------------------------------------------------------------- widths
+
+
+@dataclass(frozen=True)
+class WidthFit:
+    """The membership width of one shape fitted to the paper's fine-sector columns.
+
+    ``fraction`` is the width (Gaussian sigma, bell a) over the sector size at the smallest
+    ``residual``: the RMS relative difference between our fuzzy *measured* std_xc, std_yc
+    and the paper's, over the paper's columns ``columns`` (0-based) of this shape with a
+    sector in :data:`~hrnav_env.paper.reference.FINE_SECTORS`. ``curve`` lists
+    ``(fraction, residual)`` for every fraction tried.
+    """
+
+    membership: str
+    fraction: float
+    residual: float
+    columns: tuple[int, ...]
+    n_values: int
+    curve: tuple[tuple[float, float], ...]
+
+    def to_dict(self) -> dict:
+        return dict(membership=self.membership, fraction=self.fraction,
+                    residual=self.residual, paper_columns=[i + 1 for i in self.columns],
+                    n_values=self.n_values, curve=[list(c) for c in self.curve])
+
+
+def fit_widths(config: ReproductionConfig | None = None, columns=TABLE1_COLUMNS,
+               cache: dict | None = None) -> dict[str, WidthFit]:
+    """Fit the membership width of each shape to the paper's fuzzy "measured" stds.
+
+    The paper does not give its widths, and its fine-sector fuzzy measured stds (e.g.
+    0.061 at 15 deg and 0.225 at 7.5 deg against an exact 0.138) show a ripple that
+    sets of width sector / 2 are too smooth to produce. For every shape of ``columns``
+    (the paper's column reading) in :data:`FITTED_MEMBERSHIPS`, a 1-D grid search over
+    :data:`WIDTH_FRACTIONS` minimises the RMS relative difference of our fuzzy measured
+    std_xc and std_yc from the paper's over that shape's columns with a sector in
+    :data:`~hrnav_env.paper.reference.FINE_SECTORS` (coarse sectors are dominated by the
+    fuzzy model's offset, not its width). Monte Carlo with ``min(samples, FIT_SAMPLES)``
+    draws of ``config.seed`` (the tables' draws: common random numbers). ``cache`` (a dict)
+    shares evaluations between calls, e.g. for both column readings.
+    """
+    config = ReproductionConfig() if config is None else config
+    cache = {} if cache is None else cache
+    n = min(config.samples, FIT_SAMPLES)
+    fits = {}
+    for membership in FITTED_MEMBERSHIPS:
+        cols = tuple(i for i, (_, m, sector) in enumerate(columns)
+                     if m == membership and sector in FINE_SECTORS)
+        if not cols:
+            continue
+        curve = []
+        for frac in WIDTH_FRACTIONS:
+            rel = []
+            for i in cols:
+                std, _, sector = columns[i]
+                key = (std, membership, sector, frac, n, config.seed)
+                if key not in cache:
+                    model = TSCrossingModel(sector, membership, frac * sector)
+                    draws = draw_inputs(PAPER_INPUT, input_cov(std), n, config.seed)
+                    cache[key] = measure(fuzzy_points(model, draws)).std
+                ours = cache[key]
+                for q, quantity in enumerate(("std_xc", "std_yc")):
+                    rel.append(relative_error(float(ours[q]),
+                                              ref.TABLE1[("fuzzy", "measured", quantity)][i]))
+            curve.append((frac, float(np.sqrt(np.mean(np.square(rel))))))
+        best = min(curve, key=lambda c: c[1])
+        fits[membership] = WidthFit(membership, best[0], best[1], cols, 2 * len(cols),
+                                    tuple(curve))
+    return fits
+
+
+def table1_widths(config: ReproductionConfig,
+                  fits: dict[str, WidthFit] | None = None) -> dict[str, float | None]:
+    """Width fraction per membership of ``config`` (``None``: the fuzzy model's default).
+
+    ``config.width_fraction`` if set, else the fitted fraction of ``fits`` (computed with
+    :func:`fit_widths` when not given) for the shapes the paper prints.
+    """
+    out: dict[str, float | None] = {}
+    for membership in config.memberships:
+        if membership not in FITTED_MEMBERSHIPS:
+            out[membership] = None
+        elif config.width_fraction is not None:
+            out[membership] = float(config.width_fraction)
+        else:
+            fits = fit_widths(config) if fits is None else fits
+            fit = fits.get(membership)
+            out[membership] = None if fit is None else fit.fraction
+    return out
+
+
+def fuzzy_model(sector: float, membership: str, fraction: float | None):
+    """The shared fuzzy model of a sector and shape with width ``fraction * sector``."""
+    if fraction is None:
+        return get_model(float(sector), membership)
+    return get_model(float(sector), membership, width=float(fraction) * float(sector))
+
+
 # ----------------------------------------------------------------------------- Table 1
 
 
@@ -294,10 +421,12 @@ class Table1Column:
     surface_rms: float
     cov_error: float
     paper_index: int | None = None
+    width_deg: float | None = None
 
     def to_dict(self) -> dict:
         return dict(
             input_std=self.input_std, membership=self.membership, sector_deg=self.sector_deg,
+            width_deg=self.width_deg,
             active_rules=self.active_rules, paper_column=self.paper_index,
             nonfuzzy_computed=self.nonfuzzy_computed.to_dict(),
             fuzzy_computed=self.fuzzy_computed.to_dict(),
@@ -317,15 +446,20 @@ def _surface_rms(model, x: np.ndarray, std: float, n: int = 21) -> float:
     return float(np.sqrt(np.mean(np.sum(d * d, axis=-1))))
 
 
-def table1(config: ReproductionConfig | None = None) -> list[Table1Column]:
+def table1(config: ReproductionConfig | None = None,
+           widths: dict[str, float | None] | None = None) -> list[Table1Column]:
     """Table 1: fuzzy vs non-fuzzy statistical linearization, computed and measured.
 
     For every input std, membership and sector of ``config``: the exact linearization
     (eq 13-24), the fuzzy linearization (eq 25-26) of :func:`~hrnav_env.core.fuzzy.get_model`,
     and Monte Carlo of the exact (eq 3-5) and the fuzzy (eq 7) crossing over the same draws.
-    Columns the paper prints carry its column index in ``paper_index``.
+    ``widths`` maps each membership to its width fraction (:func:`table1_widths`, computed
+    when not given). Columns the paper prints (in the reading of
+    :data:`~hrnav_env.paper.reference.TABLE1_COLUMNS`) carry its column index in
+    ``paper_index``.
     """
     config = ReproductionConfig() if config is None else config
+    widths = table1_widths(config) if widths is None else widths
     x = PAPER_INPUT
     out: list[Table1Column] = []
     for std in config.table1_stds:
@@ -338,7 +472,7 @@ def table1(config: ReproductionConfig | None = None) -> list[Table1Column]:
         exact_point = crossing_point(x).point
         for membership in config.memberships:
             for sector in config.sectors:
-                model = get_model(float(sector), membership)
+                model = fuzzy_model(sector, membership, widths.get(membership))
                 f_mean, f_cov = model.linearize(x, cov)
                 f_pts = fuzzy_points(model, draws)
                 # the fuzzy consequents are bounded, so the fuzzy sample has no Cauchy tail
@@ -355,7 +489,7 @@ def table1(config: ReproductionConfig | None = None) -> list[Table1Column]:
                     surface_rms=_surface_rms(model, x, std),
                     cov_error=float(np.linalg.norm(f_cov - nonfuzzy_c.cov)
                                     / np.linalg.norm(nonfuzzy_c.cov)),
-                    paper_index=paper_index,
+                    paper_index=paper_index, width_deg=model.width_deg,
                 ))
     return out
 
@@ -550,11 +684,64 @@ class Table3:
     alternatives: dict
     tracked: list[TrackedRow]
     tracker: dict
+    heading_search: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return dict(heading_mode=self.heading_mode, rows=[r.to_dict() for r in self.rows],
                     alternatives=self.alternatives,
-                    tracked=[r.to_dict() for r in self.tracked], tracker=self.tracker)
+                    tracked=[r.to_dict() for r in self.tracked], tracker=self.tracker,
+                    heading_search=self.heading_search)
+
+
+#: :func:`heading_search` scans heading pairs within this half-width (rad) of the reading's
+#: headings -- enough to hold the printed start headings and the directions of motion of
+#: every reading -- on a grid of this step (rad), then refines around the best pair.
+HEADING_SEARCH_WINDOW = 0.7
+HEADING_SEARCH_STEP = 0.005
+
+
+def cov_residual(cov, target) -> np.ndarray:
+    """Relative Frobenius distance ``|cov - target| / |target|`` of (..., 2, 2) matrices."""
+    target = np.asarray(target, dtype=float)
+    return np.linalg.norm(np.asarray(cov) - target, axis=(-2, -1)) / np.linalg.norm(target)
+
+
+def heading_search(moving: MovingScenario, heading_std: float, printed=None) -> list[dict]:
+    """Which heading pair comes closest to the paper's printed Table 3 covariance?
+
+    At each instant of ``moving`` the positions are the scenario's; the headings
+    ``(phi_R, phi_H)`` are scanned over a ``+-HEADING_SEARCH_WINDOW`` grid (step
+    :data:`HEADING_SEARCH_STEP`) around the reading's headings and refined ten times finer
+    around the best point; the covariance is the linearization at ``heading_std`` (the
+    sigma points agree with it to 0.04 %). Returns per instant the best pair, its relative
+    Frobenius residual to the printed ``P`` (:func:`cov_residual`) and the residual at the
+    reading's own headings. A residual of a few per cent or more at the best pair means no
+    heading pair reproduces the printed ``P``.
+    """
+    printed = [r["P"] for r in ref.TABLE3] if printed is None else printed
+    cov = input_cov(heading_std)
+    out = []
+    for t, p_paper in zip(moving.times, printed, strict=True):
+        x = moving.inputs_at(t)
+        centre, half, step = x[:2], HEADING_SEARCH_WINDOW, HEADING_SEARCH_STEP
+        for _ in range(2):
+            g = np.arange(-half, half + 0.5 * step, step)
+            pr, ph = np.meshgrid(centre[0] + g, centre[1] + g, indexing="ij")
+            grid = np.broadcast_to(x, (*pr.shape, 6)).copy()
+            grid[..., 0], grid[..., 1] = pr, ph
+            res = cov_residual(estimate_crossing(grid, cov, "linearization").cov, p_paper)
+            res = np.where(np.isfinite(res), res, np.inf)
+            k = np.unravel_index(int(np.argmin(res)), res.shape)
+            centre = grid[k][:2]
+            half, step = 2.0 * step, step / 10.0
+        best = grid[k]
+        est = estimate_crossing(best, cov, "linearization")
+        used = cov_residual(estimate_crossing(x, cov, "linearization").cov, p_paper)
+        out.append(dict(time=float(t), used_headings=x[:2].tolist(),
+                        best_headings=best[:2].tolist(), best_residual=float(res[k]),
+                        used_residual=float(used), best_cov=est.cov.tolist(),
+                        best_valid=bool(crossing_point(best).valid)))
+    return out
 
 
 #: Random walks of the trackers in :func:`tracked_rows` (rad/sqrt(s), (m/s)/sqrt(s), m/sqrt(s)):
@@ -671,4 +858,5 @@ def table3(config: ReproductionConfig | None = None) -> Table3:
         ]
     tracked, tracker = tracked_rows(moving, config.heading_std, config.position_std,
                                     config.filter_runs, config.seed)
-    return Table3(config.heading_mode, rows, alternatives, tracked, tracker)
+    return Table3(config.heading_mode, rows, alternatives, tracked, tracker,
+                  heading_search(moving, config.heading_std))
