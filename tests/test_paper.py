@@ -12,14 +12,20 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from hrnav_env.core import estimate_crossing
+from hrnav_env.core.fuzzy import TSCrossingModel
 from hrnav_env.core.geometry import crossing_point
 from hrnav_env.paper import reference as ref
+from hrnav_env.paper import report as report_module
 from hrnav_env.paper.report import FLAG_THRESHOLD, build_report, main, to_markdown
-from hrnav_env.paper.scenario import MovingScenario, input_cov
+from hrnav_env.paper.scenario import PAPER_INPUT, MovingScenario, input_cov
 from hrnav_env.paper.tables import (
     ReproductionConfig,
     convergence_study,
+    cov_residual,
     draw_inputs,
+    fit_widths,
+    fuzzy_points,
+    heading_search,
     literal_eq42,
     measure,
     measure_exact,
@@ -59,6 +65,29 @@ def test_command_writes_every_table_and_figure(cli_run):
         assert f"]({f['file']})" in md  # embedded in the report
     assert len(data["table1"]) == 16 and len(data["table3"]["rows"]) == 5
     assert data["config"]["samples"] == 3000
+    # the literal heading reading is the default, for the tables and Figure 13 alike
+    assert data["config"]["heading_mode"] == "motion"
+    assert data["table3"]["heading_mode"] == "motion"
+    assert "'motion'" in next(f for f in data["figures"] if f["number"] == "13")["caption"]
+    # the report names the reading of Table 1 and the widths it fitted
+    assert "column 5 = gaussian 7.5° at 0.02 rad" in md
+    assert "Membership width fit" in md and data["width_fits"]["used"]
+
+
+def test_claims_are_reported_but_do_not_set_the_exit_code(cli_run, monkeypatch, tmp_path):
+    rc, out, data = cli_run
+    claims = {c["reading"]: c for c in data["claims"] if c["claim"].startswith("Table 3")}
+    # the paper's 'stds fall at every instant' holds for the velocity and fixed readings,
+    # not for the literal one (std_yc rises t1 -> t2 when the headings jump at 1 s) ...
+    assert claims["velocity"]["met"] and claims["fixed"]["met"]
+    assert not claims["motion (used)"]["met"] and "t1 -> t2" in claims["motion (used)"]["detail"]
+    # ... which is reported, while the command still exits 0
+    assert rc == 0 and "NOT MET" in (out / "report.md").read_text()
+    # a failing regression check does set it
+    monkeypatch.setattr(report_module, "_checks",
+                        lambda *a: [("forced failure", False, "test")])
+    assert main(["--out", str(tmp_path), "--samples", "300", "--no-figures",
+                 "--width-fraction", "0.5"]) == 1
 
 
 def test_two_input_computed_matches_paper_table2(cli_run):
@@ -83,6 +112,9 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
                                                               "heading_std"),
     (dict(sectors=(7.0,)), "sectors"), (dict(memberships=("square",)), "memberships"),
     (dict(heading_mode="sideways"), "heading_mode"), (dict(filter_runs=2), "filter_runs"),
+    (dict(width_fraction=0.0), "width_fraction"), (dict(width_fraction=5.0), "width_fraction"),
+    (dict(width_fraction="0.3"), "width_fraction"), (dict(width_fraction=math.nan),
+                                                     "width_fraction"),
 ])
 def test_config_validation_names_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -90,9 +122,10 @@ def test_config_validation_names_the_parameter(kwargs, name):
 
 
 def test_same_seed_same_numbers_other_seed_other_draws():
-    a = build_report(ReproductionConfig(samples=500, filter_runs=20, seed=3), figures=False)
-    b = build_report(ReproductionConfig(samples=500, filter_runs=20, seed=3), figures=False)
-    c = build_report(ReproductionConfig(samples=500, filter_runs=20, seed=4), figures=False)
+    small = dict(samples=500, filter_runs=20)
+    a = build_report(ReproductionConfig(**small, seed=3), figures=False)
+    b = build_report(ReproductionConfig(**small, seed=3), figures=False)
+    c = build_report(ReproductionConfig(**small, seed=4, width_fraction=0.5), figures=False)
     da, db, dc = (r.to_dict() for r in (a, b, c))
     for d in (da, db, dc):
         d.pop("runtime_s")
@@ -102,6 +135,59 @@ def test_same_seed_same_numbers_other_seed_other_draws():
 
 
 # ----------------------------------------------------------------------------- Table 1
+
+
+def test_table1_reading_follows_the_text():
+    # the text: at 0.02 rad Gaussian sets match better, "see columns 4 and 5". In the
+    # paper's own numbers the better match (fuzzy measured vs computed) is column 5's, so
+    # the reading must put the Gaussian sets there and the bell sets in column 4
+    def mismatch(i):
+        return abs(ref.TABLE1[("fuzzy", "measured", "std_xc")][i]
+                   / ref.TABLE1[("fuzzy", "computed", "std_xc")][i] - 1.0)
+
+    cols = ref.TABLE1_COLUMNS
+    gauss = [i for i, c in enumerate(cols) if c[:2] == (0.02, "gaussian") and c[2] == 7.5]
+    bell = [i for i, c in enumerate(cols) if c[:2] == (0.02, "bell") and c[2] == 7.5]
+    assert len(gauss) == len(bell) == 1
+    assert mismatch(gauss[0]) < mismatch(bell[0])
+    # the two readings differ only in the shapes, and the other one is kept for evidence
+    other = ref.TABLE1_COLUMNS_GAUSSIAN_FIRST
+    assert [(s, sec) for s, _, sec in cols] == [(s, sec) for s, _, sec in other]
+    assert cols != other
+
+
+def test_width_fit_beats_the_default_width_and_is_reproducible():
+    cfg = ReproductionConfig(samples=1000)
+    fits = fit_widths(cfg)
+    assert set(fits) == {"gaussian", "bell"}
+    for m, fit in fits.items():
+        curve = dict(fit.curve)
+        assert fit.residual == min(curve.values()) and curve[fit.fraction] == fit.residual
+        assert fit.residual < curve[0.5], m  # sector / 2 is not the best width
+        assert all(ref.TABLE1_COLUMNS[i][1] == m and ref.TABLE1_COLUMNS[i][2] in (15.0, 7.5)
+                   for i in fit.columns)
+        # recompute the residual at the fitted width independently
+        rel = []
+        for i in fit.columns:
+            std, _, sector = ref.TABLE1_COLUMNS[i]
+            model = TSCrossingModel(sector, m, fit.fraction * sector)
+            pts = fuzzy_points(model, draw_inputs(PAPER_INPUT, input_cov(std), 1000, 0))
+            s = np.std(pts, axis=0, ddof=1)
+            for q, name in enumerate(("std_xc", "std_yc")):
+                paper = ref.TABLE1[("fuzzy", "measured", name)][i]
+                rel.append((s[q] - paper) / paper)
+        assert fit.residual == pytest.approx(math.sqrt(np.mean(np.square(rel))), rel=1e-9)
+    # the paper's 15 deg bell values (0.061 / 0.034 against an exact 0.138) need sets
+    # narrower than sector / 2
+    assert fits["bell"].fraction < 0.5
+
+
+def test_table1_uses_the_fitted_widths(report):
+    assert report.width_fits and report.widths["bell"] == report.width_fits["used"][
+        "bell"].fraction
+    for c in report.t1:
+        frac = report.widths[c.membership]
+        assert c.width_deg == pytest.approx(frac * c.sector_deg)
 
 
 def test_fuzzy_errors_shrink_with_sector_size(report):
@@ -200,17 +286,63 @@ def test_moving_scenario_kinematics():
 
 def test_moving_std_falls_and_matches_monte_carlo(report):
     rows = report.t3.rows
+    assert report.t3.heading_mode == "motion"
     assert [r.time for r in rows] == [0.58, 1.58, 2.58, 3.58, 4.58]
     assert len(rows) == len(ref.TABLE3)
+    velocity = np.array([a["std"] for a in report.t3.alternatives["velocity"]])
     for i in (0, 1):
         s = [r.sigma_point.std[i] for r in rows]
-        assert all(a > b for a, b in itertools.pairwise(s)), s
-        # the paper's Table 3 falls by 24 % (x) and 39 % (y) from t1 to t5
-        assert s[-1] / s[0] < 0.85
+        # literal reading: falls from the first heading update on, and overall
+        assert all(a > b for a, b in itertools.pairwise(s[1:])) and s[-1] < s[0], s
+        # as the direction of motion throughout, the std falls at every instant, by more
+        # than 15 % (the paper's Table 3: 24 % in x, 39 % in y)
+        v = velocity[:, i]
+        assert all(a > b for a, b in itertools.pairwise(v)) and v[-1] / v[0] < 0.85, v
+    # the literal reading's jump: the headings turn to the direction of motion at 1 s
+    assert rows[1].sigma_point.std[1] > rows[0].sigma_point.std[1]
     for r in rows:
         assert r.valid
         z = np.abs(r.measured.std - r.sigma_point.std) / np.asarray(r.measured.std_se)
         assert np.all(z < 4.0), (r.time, z)
+
+
+def test_no_heading_pair_reproduces_the_paper_table3_cov():
+    res = heading_search(MovingScenario(), 0.02)
+    assert len(res) == len(ref.TABLE3)
+    cov = input_cov(0.02)
+    rng = np.random.default_rng(0)
+    for r, p in zip(res, ref.TABLE3, strict=True):
+        x = MovingScenario().inputs_at(r["time"])
+        best = x.copy()
+        best[:2] = r["best_headings"]
+        # the reported residual is that of the reported pair, and no better than the
+        # reading's own headings' ...
+        own = cov_residual(estimate_crossing(best, cov, "linearization").cov, p["P"])
+        assert float(own) == pytest.approx(r["best_residual"], rel=1e-9)
+        assert r["best_residual"] <= r["used_residual"]
+        # ... a local minimum: nearby random pairs do not beat it
+        near = np.broadcast_to(best, (200, 6)).copy()
+        near[:, :2] += rng.normal(0.0, 0.01, (200, 2))
+        others = cov_residual(estimate_crossing(near, cov, "linearization").cov, p["P"])
+        assert np.all(others >= r["best_residual"] - 1e-9)
+        # and still several per cent off: no pair reproduces the printed P
+        assert r["best_residual"] > 0.05
+
+
+def test_table2_copied_covariance_is_reported_as_the_papers():
+    two, direct = ref.TABLE2["2 inputs, sigma points"], ref.TABLE2["direct solution"]
+    # the 2-input row's measured covariance is the direct row's, digit for digit, and its
+    # P11 belongs to the direct row's measured std, not to the 2-input row's own
+    assert two["covar"] == direct["covar"]
+    assert math.sqrt(two["covar"][0][0]) == pytest.approx(direct["std_xc"][1], abs=5e-4)
+    assert abs(math.sqrt(two["covar"][0][0]) - two["std_xc"][1]) > 0.01
+
+
+def test_table2_copied_cell_reason(report):
+    for c in report.comparisons:
+        if c.table == "Table 2" and c.row == "2 inputs, sigma points" and \
+                c.column == "measured" and c.quantity.startswith("P"):
+            assert "copied" in c.reason and "sample size" not in c.reason, c
 
 
 def test_tracked_filter_is_not_overconfident(report):
@@ -220,7 +352,10 @@ def test_tracked_filter_is_not_overconfident(report):
         assert np.all(r.computed_std >= meas - 3 * se), (r.time, r.computed_std, meas)
         # ... without being uselessly wide, and the estimates are unbiased
         assert np.all(r.computed_std <= 1.6 * meas)
-        assert np.all(np.abs(r.bias) < 4 * meas / math.sqrt(r.measured.n))
+        # unbiased once the headings are the direction of motion (the trackers' model);
+        # before the first update the literal reading's agents move off their headings
+        if r.time > MovingScenario().update_period:
+            assert np.all(np.abs(r.bias) < 4 * meas / math.sqrt(r.measured.n))
         # filtering 25 Hz measurements beats one measurement's 0.02 rad
         assert r.heading_std_actual < 0.02
 

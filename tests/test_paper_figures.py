@@ -104,12 +104,61 @@ def test_captions_describe_the_figures(figs):
     assert "30°" in by["9"].caption and "7.5°" in by["10"].caption
 
 
-def test_fuzzy_30_deviates_more_from_exact_than_fuzzy_7_5(pixels):
-    # Section 6.1: the 30 deg surface deviates visibly from the exact one, 7.5 deg much less;
-    # the mean pixel difference to Figure 8 is a coarse but monotone proxy for that
-    d30 = float(np.abs(pixels["9"] - pixels["8"]).mean())
-    d75 = float(np.abs(pixels["10"] - pixels["8"]).mean())
-    assert d75 < d30
+def test_fuzzy_30_deviates_more_from_exact_than_fuzzy_7_5(figs):
+    # Section 6.1: the 30 deg surface deviates very much from the exact one, 7.5 deg much
+    # less; Figures 9-10 draw that difference, and their captions give its size
+    d = {}
+    for sector in (30.0, 7.5):
+        fn = figures.get_model(sector, figures.FUZZY_MEMBERSHIP).point
+        diff = figures.surface_difference(fn, 0.3, SMALL["grid"])
+        pr, ph = figures.heading_grid(0.3, SMALL["grid"])
+        x = figures._with_headings(np.stack((pr, ph), axis=-1))
+        # independently: the fuzzy model minus the exact crossing on the same grid
+        np.testing.assert_allclose(diff, fn(x) - figures.crossing_point(x).point)
+        d[sector] = float(np.hypot(diff[..., 0], diff[..., 1]).max())
+    assert d[7.5] < 0.5 * d[30.0]
+    by = _by_number(figs)
+    for number, sector in (("9", 30.0), ("10", 7.5)):
+        assert "fuzzy minus exact" in by[number].caption
+        assert f"{d[sector]:.3f} m over the window" in by[number].caption
+
+
+def test_fuzzy_figures_have_difference_panels(pixels):
+    # the difference maps use a diverging red-blue scale: strongly blue and strongly red
+    # pixels are present in Figures 9-10 and absent from the exact surface of Figure 8
+    def reds_and_blues(img):
+        r, g, b = img[..., 0], img[..., 1], img[..., 2]
+        return int(np.sum((r > 0.6) & (b < 0.35) & (g < 0.35))), int(
+            np.sum((b > 0.5) & (r < 0.3) & (g < 0.45)))
+
+    for number in ("9", "10"):
+        red, blue = reds_and_blues(pixels[number])
+        assert red > 200 and blue > 200, number
+    red8, _ = reds_and_blues(pixels["8"])
+    assert red8 < reds_and_blues(pixels["9"])[0]
+
+
+@pytest.mark.parametrize("mode", ["motion", "velocity", "fixed"])
+def test_figure13_position_labels_are_clear_of_the_heading_lines(mode):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    Figure = figures._import_figure()
+    fig = figures.moving_figure(Figure, MovingScenario(heading_mode=mode), 0.02)
+    FigureCanvasAgg(fig)
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    labels = [t for t in ax.texts if t.get_gid() == "position label"]
+    lines = [ln for ln in ax.lines if ln.get_gid() == "heading line"]
+    assert len(labels) == 10 and len(lines) == 10
+    t = np.linspace(0.0, 1.0, 400)[:, None]
+    for label in labels:
+        box = label.get_window_extent(renderer)
+        for line in lines:
+            a, b = ax.transData.transform(np.asarray(line.get_xydata()))
+            p = a + t * (b - a)
+            inside = ((p[:, 0] > box.x0) & (p[:, 0] < box.x1)
+                      & (p[:, 1] > box.y0) & (p[:, 1] < box.y1))
+            assert not inside.any(), (mode, label.get_text())
 
 
 def test_same_seed_same_pixels_other_seed_changes_only_sampled_figures(figs, pixels, tmp_path):
@@ -137,6 +186,8 @@ def test_same_seed_same_pixels_other_seed_changes_only_sampled_figures(figs, pix
         ({"heading_std": -0.02}, "heading_std"),
         ({"heading_std": math.inf}, "heading_std"),
         ({"seed": -1}, "seed"),
+        ({"width_fraction": 0.0}, "width_fraction"),
+        ({"width_fraction": math.inf}, "width_fraction"),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_the_parameter(tmp_path, kwargs, name):

@@ -428,7 +428,8 @@ def _checks(t1: list[Table1Column], t2: Table2, t3: Table3) -> list[tuple[str, b
         s = [r.sigma_point.std[i] for r in t3.rows]
         checks.append((f"Table 3 ('{t3.heading_mode}'): computed {q} falls from t2 to t5 and "
                        "is smaller at t5 than at t1",
-                       all(a > b for a, b in itertools.pairwise(s[1:])) and s[-1] < s[0],
+                       bool(all(a > b for a, b in itertools.pairwise(s[1:]))
+                            and s[-1] < s[0]),
                        ", ".join(f"{v:.3f}" for v in s) + " (t1 .. t5)"))
     return checks
 
@@ -474,7 +475,7 @@ def _claims(t1: list[Table1Column], t3: Table3) -> list[tuple[str, str, bool, st
             continue
         a, b = mismatch(fine[(std, better)]), mismatch(fine[(std, worse)])
         claims.append((f"Table 1: at {std:g} rad and 7.5 deg, {better} sets match better "
-                       f"than {worse} sets (fuzzy measured vs computed std)", "–", a < b,
+                       f"than {worse} sets (fuzzy measured vs computed std)", "–", bool(a < b),
                        f"largest |measured / computed - 1|: {better} {a:.1%}, {worse} {b:.1%}"))
     return claims
 
