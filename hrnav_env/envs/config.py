@@ -3,7 +3,9 @@
 :class:`HRCrossingConfig` nests one section per concern: ``world``, ``robot``,
 ``pedestrian``, ``sensor``, ``scenario`` (from :mod:`hrnav_env.world.config`), and
 ``estimator``, ``risk``, ``reward``, ``observation`` defined here. Every section validates
-itself on construction and raises ``ValueError`` naming the field.
+itself on construction and raises ``ValueError`` naming the field. Numbers must be real
+(bools and strings are not) and lie in the range documented with each field; flags must be
+``True`` or ``False`` (the rule of :mod:`hrnav_env._validate`).
 
 It is accepted by ``gym.make("HRCrossing-v0", config=...)``; keyword overrides go on top
 (:meth:`HRCrossingConfig.from_kwargs`):
@@ -17,9 +19,11 @@ It is accepted by ``gym.make("HRCrossing-v0", config=...)``; keyword overrides g
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ..core._checks import check_finite, check_open_unit, check_positive
+from .._validate import check_flag, check_real, show
+from ..core._checks import check_open_unit
 from ..core.estimate import METHOD_PARAMS, METHODS
 from ..safety.risk import RiskConfig
 from ..world.config import (
@@ -33,6 +37,9 @@ from ..world.config import (
 
 ACTION_MODES = ("unicycle", "wheels")
 TRACKERS = ("ukf", "none")
+#: Largest magnitude of a reward weight: far beyond any useful scale, and small enough
+#: that a sum of weighted terms can never overflow.
+MAX_REWARD_WEIGHT = 1e6
 
 
 @dataclass(frozen=True)
@@ -53,12 +60,13 @@ class EstimatorConfig:
         from the core's sigma-point Kalman filter fed by the noisy sensor. ``"none"``: the
         raw measurement is used with the sensor's nominal noise as its covariance.
     tracker_heading_rate_std : float
-        Process noise of the tracker's heading random walk (rad/sqrt(s)).
+        Process noise of the tracker's heading random walk (rad/sqrt(s)), in (0, 10]
+        (10 rad/sqrt(s) already means the heading is unknown after a control period).
     tracker_speed_rate_std : float
-        Process noise of the tracker's speed random walk (m/s/sqrt(s)).
+        Process noise of the tracker's speed random walk (m/s/sqrt(s)), in (0, 10].
     min_speed : float
-        Below this pedestrian speed (m/s, as tracked) the walking direction is
-        meaningless and the crossing is reported invalid.
+        Below this pedestrian speed (m/s, as tracked), in (0, 10], the walking direction
+        is meaningless and the crossing is reported invalid.
     """
 
     uncertainty: str = "sigma_point"
@@ -69,14 +77,17 @@ class EstimatorConfig:
     min_speed: float = 0.1
 
     def __post_init__(self):
-        if self.uncertainty not in METHODS:
-            raise ValueError(f"uncertainty must be one of {METHODS}; got {self.uncertainty!r}")
+        if not isinstance(self.uncertainty, str) or self.uncertainty not in METHODS:
+            raise ValueError(f"uncertainty must be one of {METHODS}; got "
+                             f"{show(self.uncertainty)}")
         if not isinstance(self.method_params, dict):
-            raise ValueError("estimator.method_params must be a dict")
+            raise ValueError(f"estimator.method_params must be a dict; got "
+                             f"{show(self.method_params)}")
         unknown = set(self.method_params) - METHOD_PARAMS[self.uncertainty]
         if unknown:
             raise ValueError(
-                f"estimator.method_params has unknown parameter(s) {sorted(unknown)} for "
+                f"estimator.method_params has unknown parameter(s) "
+                f"{sorted(unknown, key=repr)} for "
                 f"uncertainty={self.uncertainty!r}; allowed: "
                 f"{sorted(METHOD_PARAMS[self.uncertainty])}"
             )
@@ -84,10 +95,13 @@ class EstimatorConfig:
             # the env's fast paths read it directly, so it is checked here, once
             check_open_unit(self.method_params["parallel_tol"],
                             "estimator.method_params['parallel_tol']")
-        if self.tracker not in TRACKERS:
-            raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got {self.tracker!r}")
-        for name in ("tracker_heading_rate_std", "tracker_speed_rate_std", "min_speed"):
-            check_positive(getattr(self, name), f"estimator.{name}")
+        if not isinstance(self.tracker, str) or self.tracker not in TRACKERS:
+            raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got "
+                             f"{show(self.tracker)}")
+        for name, unit in (("tracker_heading_rate_std", "rad/sqrt(s)"),
+                           ("tracker_speed_rate_std", "m/s/sqrt(s)"), ("min_speed", "m/s")):
+            check_real(getattr(self, name), f"estimator.{name}", 0.0, 10.0, lo_open=True,
+                       unit=unit)
 
 
 @dataclass(frozen=True)
@@ -96,7 +110,8 @@ class RewardConfig:
 
     The defaults are the pure task reward: the risk penalty is off (``risk = 0``) so that
     penalising risk is the agent's choice (see the ``CostPenaltyReward`` wrapper and the
-    Lagrangian baseline), not baked into the environment.
+    Lagrangian baseline), not baked into the environment. Every weight is a real number in
+    [-1e6, 1e6] (:data:`MAX_REWARD_WEIGHT`), which keeps every reward finite.
 
     Attributes
     ----------
@@ -123,7 +138,8 @@ class RewardConfig:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            check_finite(getattr(self, f.name), f"reward.{f.name}")
+            check_real(getattr(self, f.name), f"reward.{f.name}", -MAX_REWARD_WEIGHT,
+                       MAX_REWARD_WEIGHT)
 
 
 @dataclass(frozen=True)
@@ -134,16 +150,19 @@ class ObservationConfig:
     ----------
     observe_crossing : bool
         Include the crossing features (default). ``False`` is the *naive* observation:
-        goal, own motion and the tracked pedestrian only.
+        goal, own motion and the tracked pedestrian only. Only ``True``/``False``.
     crossing_covariance : bool
         With the crossing features, include its uncertainty (stds, correlation, risk).
-        ``False`` is the ablation "crossing mean without covariance".
+        ``False`` is the ablation "crossing mean without covariance". Only
+        ``True``/``False``.
     distance_scale : float
-        Distances are divided by this (m) and clipped to [-1, 1].
+        Distances are divided by this (m), in [0.01, 1e4], and clipped to [-1, 1].
     time_scale : float
-        Times to the crossing are divided by this (s) and clipped to [-1, 1].
+        Times to the crossing are divided by this (s), in [0.01, 1e4], and clipped to
+        [-1, 1].
     std_scale : float
-        Crossing stds ``s`` are squashed to ``s / (s + std_scale)`` in [0, 1).
+        Crossing stds ``s`` are squashed to ``s / (s + std_scale)`` in [0, 1); std_scale
+        (m) in [1e-3, 1e3].
     """
 
     observe_crossing: bool = True
@@ -153,8 +172,14 @@ class ObservationConfig:
     std_scale: float = 0.5
 
     def __post_init__(self):
-        for name in ("distance_scale", "time_scale", "std_scale"):
-            check_positive(getattr(self, name), f"observation.{name}")
+        for name in ("observe_crossing", "crossing_covariance"):
+            # a numpy bool is accepted and stored as a plain bool (JSON-able run configs)
+            object.__setattr__(self, name, check_flag(getattr(self, name),
+                                                      f"observation.{name}"))
+        for name, lo, hi, unit in (("distance_scale", 0.01, 1e4, "m"),
+                                   ("time_scale", 0.01, 1e4, "s"),
+                                   ("std_scale", 1e-3, 1e3, "m")):
+            check_real(getattr(self, name), f"observation.{name}", lo, hi, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -172,8 +197,8 @@ class HRCrossingConfig:
         ``v = max_v (a_v + 1) / 2`` in [0, max_v] and ``omega = max_omega a_w``.
         ``"wheels"``: action ``(a_l, a_r)`` maps to rim speeds ``max_wheel_speed * a``.
     discomfort_distance : float
-        Centre distance below which the pedestrian is uncomfortable (m): a personal
-        space of the sum of the radii plus 0.5 m by default.
+        Centre distance below which the pedestrian is uncomfortable (m), in (0, 100]: a
+        personal space of the sum of the radii plus 0.5 m by default.
     """
 
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -193,10 +218,11 @@ class HRCrossingConfig:
             value = getattr(self, name)
             if not isinstance(value, cls):
                 raise ValueError(f"{name} must be a {cls.__name__}; got {type(value).__name__}")
-        if self.action_mode not in ACTION_MODES:
+        if not isinstance(self.action_mode, str) or self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}; got "
-                             f"{self.action_mode!r}")
-        check_positive(self.discomfort_distance, "discomfort_distance")
+                             f"{show(self.action_mode)}")
+        check_real(self.discomfort_distance, "discomfort_distance", 0.0, 100.0, lo_open=True,
+                   unit="m")
         check_compatible(self.world, self.robot, self.pedestrian, self.sensor, self.scenario)
 
     # -- construction from keyword overrides ------------------------------------------
@@ -206,13 +232,21 @@ class HRCrossingConfig:
         base = config if config is not None else cls()
         if not isinstance(base, cls):
             raise ValueError(f"config must be an HRCrossingConfig; got {type(base).__name__}")
-        overrides = dict(kwargs.pop("overrides", None) or {})
+        extra = kwargs.pop("overrides", None)
+        if extra is None:
+            extra = {}
+        elif not isinstance(extra, Mapping):
+            raise ValueError(f"overrides must be a dict of {{key: value}} (keys like "
+                             f"'pedestrian.heading_std'); got {show(extra)}")
+        overrides = dict(extra)
         overrides.update(kwargs)
         if not overrides:
             return base
         sections: dict[str, dict] = {}
         top: dict = {}
         for key, value in overrides.items():
+            if not isinstance(key, str):
+                raise ValueError(f"configuration keys must be strings; got {show(key)}")
             if "." in key:
                 sec, name = key.split(".", 1)
                 _check_field(sec, name)
@@ -220,7 +254,7 @@ class HRCrossingConfig:
             elif key == "scenario" and isinstance(value, str):
                 sections.setdefault("scenario", {})["name"] = value
             elif key in _SECTIONS:
-                if isinstance(value, dict):
+                if isinstance(value, Mapping):
                     for name in value:
                         _check_field(key, name)
                     sections.setdefault(key, {}).update(value)
@@ -239,6 +273,9 @@ class HRCrossingConfig:
                 )
         for sec, values in sections.items():
             current = top.get(sec, getattr(base, sec))
+            if not isinstance(current, _SECTIONS[sec]):
+                raise ValueError(f"{sec} must be a {_SECTIONS[sec].__name__} or a dict; got "
+                                 f"{show(current)}")
             top[sec] = dataclasses.replace(current, **values)
         return dataclasses.replace(base, **top)
 

@@ -8,12 +8,15 @@ sigma-point Kalman tracker) and the risk model (:mod:`hrnav_env.safety.risk`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
+from .._validate import check_action, show
 from ..core import fastpath
 from ..core.estimate import _sigma_params, estimate_crossing
 from ..core.kalman import AgentTracker
@@ -40,8 +43,10 @@ class HRCrossingEnv(gym.Env):
     stop, 0 half speed) and ``omega = max_omega a_w`` (rad/s); the wheel-speed and
     acceleration limits of :class:`hrnav_env.world.config.RobotConfig` then apply. In
     ``"wheels"`` mode ``a = (a_left, a_right)`` are rim speeds in units of
-    ``max_wheel_speed``. Finite actions outside [-1, 1] are clipped (documented Gymnasium
-    practice for Box actions); NaN or inf raises ``ValueError``.
+    ``max_wheel_speed``. An action is an array-like of two real numbers, shape (2,); any
+    other shape, bool/str/complex/object entries, NaN or inf raise ``ValueError``; finite
+    values outside [-1, 1] are clipped (documented Gymnasium practice for Box actions).
+    See :func:`hrnav_env._validate.check_action`.
 
     **Observation space** ``Box(-1, 1, (n,), float32)`` in the robot's frame, ``n = 20``
     (full), 16 (``crossing_covariance=False``, the mean-only ablation) or 9
@@ -122,19 +127,24 @@ class HRCrossingEnv(gym.Env):
         self._shield_info = None
         self._trail_r: list = []
         self._trail_h: list = []
+        # -1 until the first reset(): step() refuses to run on a never-reset episode
+        self._steps = -1
         sh, sp = cfg.sensor.heading_std, cfg.sensor.position_std
         # the untracked pedestrian's (phi, x, y) covariance: the sensor's, every step
         self._sensor_cov = ((sh * sh, 0.0, 0.0), (0.0, sp * sp, 0.0), (0.0, 0.0, sp * sp))
 
     # -- Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict (allowed key: 'scenario') or None; got "
+                             f"{show(options)}")
         super().reset(seed=seed)
         scenario = None
         if options:
             unknown = set(options) - {"scenario"}
             if unknown:
-                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
-                                 "['scenario']")
+                raise ValueError(f"unknown reset option(s) {sorted(unknown, key=repr)}; "
+                                 "allowed: ['scenario']")
             scenario = options.get("scenario")  # World.reset checks it
         self.scenario_spec = self.world.reset(self.np_random, scenario)
         self._steps = 0
@@ -160,6 +170,8 @@ class HRCrossingEnv(gym.Env):
         return obs, info
 
     def step(self, action):
+        if self._steps < 0:
+            raise ResetNeeded("call reset() before step(): the episode has not started")
         a0, a1 = self._action(action)
         w = self.world
         if self._unicycle:
@@ -195,19 +207,8 @@ class HRCrossingEnv(gym.Env):
         return obs, reward, success or collided, False, info
 
     # -- pieces -----------------------------------------------------------------------
-    def _action(self, action) -> tuple[float, float]:
-        if isinstance(action, np.ndarray) and action.shape == (2,):
-            a0, a1 = action.tolist()
-        else:
-            try:
-                a0, a1 = np.asarray(action, dtype=np.float64).reshape(2).tolist()
-            except (TypeError, ValueError):
-                raise ValueError(f"action must be 2 numbers in [-1, 1]; got {action!r}") from None
-        if not (math.isfinite(a0) and math.isfinite(a1)):
-            raise ValueError(f"action must be finite; got {action!r}")
-        a0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
-        a1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
-        return a0, a1
+    # the action rule, shared with SafetyShield (class docstring): ``(a0, a1)`` clipped
+    _action = staticmethod(check_action)
 
     def _sense(self) -> None:
         """Robot odometry, tracked pedestrian, crossing estimate and risk for this step."""

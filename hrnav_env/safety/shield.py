@@ -17,6 +17,12 @@ import math
 import gymnasium as gym
 import numpy as np
 
+from .._validate import check_action, check_integer, check_real
+
+#: Largest candidate grid: 10 000 speeds resolve 0.1 mm/s at 1 m/s, far below anything
+#: the robot can execute, and keep a shielded step's cost bounded.
+MAX_SPEEDS = 10_000
+
 
 class SafetyShield(gym.Wrapper):
     """Replace risky forward speeds by the closest safe one (module docstring).
@@ -26,9 +32,15 @@ class SafetyShield(gym.Wrapper):
     env : gym.Env
         An ``HRCrossing-v0`` environment (possibly wrapped), in ``"unicycle"`` action mode.
     threshold : float
-        Largest acceptable predicted risk, in (0, 1]. Default 0.2.
+        Largest acceptable predicted risk, a real number in (0, 1] (Python or numpy;
+        bools and strings are rejected). Default 0.2.
     n_speeds : int
-        Size of the candidate speed grid over ``[0, max_v]`` (>= 2). Default 21.
+        Size of the candidate speed grid over ``[0, max_v]``, an integer (Python or numpy)
+        in [2, 10000]. Default 21.
+
+    Actions follow the environment's rule (:func:`hrnav_env._validate.check_action`): two
+    real numbers, shape (2,); anything else raises ``ValueError`` before the shield
+    scores it.
 
     ``info["shield"]`` is ``{"active", "v_before", "v_after", "risk_before",
     "risk_after"}`` (speeds in m/s); ``active`` is ``True`` when the action was changed
@@ -37,26 +49,21 @@ class SafetyShield(gym.Wrapper):
 
     def __init__(self, env: gym.Env, threshold: float = 0.2, n_speeds: int = 21):
         super().__init__(env)
-        if not (isinstance(threshold, (int, float)) and 0.0 < threshold <= 1.0):
-            raise ValueError(f"threshold must be in (0, 1]; got {threshold!r}")
-        if not (isinstance(n_speeds, int) and n_speeds >= 2):
-            raise ValueError(f"n_speeds must be an integer >= 2; got {n_speeds!r}")
+        threshold = check_real(threshold, "threshold", 0.0, 1.0, lo_open=True)
+        n_speeds = check_integer(n_speeds, "n_speeds", 2, MAX_SPEEDS)
         base = env.unwrapped
         if not hasattr(base, "predicted_risk"):
             raise ValueError("SafetyShield needs an HRCrossing-v0 environment")
         if base.config.action_mode != "unicycle":
             raise ValueError("SafetyShield needs action_mode='unicycle'")
-        self.threshold = float(threshold)
+        self.threshold = threshold
         self._max_v = base.config.robot.max_v
         self._speeds = [self._max_v * k / (n_speeds - 1) for k in range(n_speeds)]
 
     def shield_action(self, action):
         """The action to execute and the ``info["shield"]`` record for ``action``."""
         base = self.env.unwrapped
-        a = np.asarray(action, dtype=np.float64).reshape(2)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite; got {action!r}")
-        a_v = min(1.0, max(-1.0, float(a[0])))
+        a_v, a_w = check_action(action)
         v = self._max_v * 0.5 * (a_v + 1.0)
         risk = base.predicted_risk(v)
         record = {"active": False, "v_before": v, "v_after": v, "risk_before": risk,
@@ -75,7 +82,7 @@ class SafetyShield(gym.Wrapper):
             # nothing on the grid is less risky than the command itself: leave it
             return action, record
         record.update(active=True, v_after=best_v, risk_after=best_r)
-        new = np.array([2.0 * best_v / self._max_v - 1.0, a[1]], dtype=np.float32)
+        new = np.array([2.0 * best_v / self._max_v - 1.0, a_w], dtype=np.float32)
         return new, record
 
     def step(self, action):

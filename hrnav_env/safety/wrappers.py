@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import gymnasium as gym
+
+from .._validate import check_real
 
 
 class SafetyGymnasiumWrapper(gym.Wrapper):
@@ -23,7 +23,8 @@ class SafetyGymnasiumWrapper(gym.Wrapper):
 class CostPenaltyReward(gym.Wrapper):
     """Reward minus ``lam`` times the cost: ``r' = r - lam * info["cost"]``.
 
-    ``lam`` (>= 0) may be changed between steps (a Lagrangian method sets it after each
+    ``lam`` is a finite real number >= 0 (Python or numpy; bools and strings are
+    rejected) and may be changed between steps (a Lagrangian method sets it after each
     rollout). ``info["task_reward"]`` keeps the unpenalised reward.
     """
 
@@ -37,10 +38,7 @@ class CostPenaltyReward(gym.Wrapper):
 
     @lam.setter
     def lam(self, value: float) -> None:
-        v = float(value)
-        if not (math.isfinite(v) and v >= 0.0):
-            raise ValueError(f"lam must be a finite number >= 0; got {value!r}")
-        self._lam = v
+        self._lam = check_real(value, "lam", 0.0)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)

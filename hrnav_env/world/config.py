@@ -1,14 +1,18 @@
 """Typed, validated configuration of the simulated world (layer 2).
 
 Five frozen dataclasses describe the world; the environment nests them in its own config.
-Every field has a documented default and unit. Construction validates (``__post_init__``
-calls :meth:`validate`), so a bad value fails immediately with a ``ValueError`` that names
-the field (``"RobotConfig.radius must be > 0 (m); got -1.0"``). ``dataclasses.replace``
+Every field has a documented default, unit and range (physically meaningful bounds, so
+that no accepted value overflows or degenerates deep inside the simulation). Construction
+validates (``__post_init__`` calls :meth:`validate`), so a bad value fails immediately
+with a ``ValueError`` that names the field and the range (``"RobotConfig.radius must be a
+finite real number in [0.01, 5] (m); got -1.0"``); numbers follow the rule of
+:mod:`hrnav_env._validate` (bools and strings are not numbers). ``dataclasses.replace``
 re-validates too.
 
 Checks that involve two configs at once (the scenario's nominal robot speed against the
-robot's limits, a walking speed of 0 with a scenario that needs the pedestrian to arrive,
-the paper scenario on the corridor map, ...) live in :func:`check_compatible`, which
+robot's limits, a physics step short enough for the bodies' speeds, a walking speed of 0
+with a scenario that needs the pedestrian to arrive, the paper scenario on the corridor
+map, ...) live in :func:`check_compatible`, which
 :class:`~hrnav_env.world.World` calls on construction.
 
 Angles are in rad, counter-clockwise from the x axis; lengths in m; times in s.
@@ -17,8 +21,9 @@ Angles are in rad, counter-clockwise from the x axis; lengths in m; times in s.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
+
+from .._validate import check_integer, check_real, show
 
 #: Map layouts: a walled square floor, two corridors crossing in a plus, no walls at all.
 MAPS = ("open", "corridor", "none")
@@ -29,64 +34,67 @@ SCENARIOS = ("crossing", "paper", "head_on", "random")
 
 
 # --------------------------------------------------------------------------------------
-# small validators: each raises ValueError("<Class>.<field> must ...; got ...")
+# small validators: each raises ValueError("<Class>.<field> must ...; got ...") with the
+# rule of hrnav_env._validate (one rule for every config section and wrapper)
 # --------------------------------------------------------------------------------------
 
+#: Upper end of every heading-noise std (rad): beyond pi a wrapped Gaussian angle is
+#: indistinguishable from a uniform one, so larger values say nothing more.
+MAX_ANGLE_STD = math.pi
+#: Upper end of every speed (m/s): a fast runner; also keeps one physics step short.
+MAX_SPEED = 10.0
+#: Upper end of every length on the floor (m): floor sides, distances, offsets.
+MAX_LENGTH = 1000.0
+#: Largest coordinate of the floor centre (m): pymunk's doubles keep sub-micron
+#: resolution there.
+MAX_COORD = 1.0e4
+#: Largest share of the contact distance (sum of the radii, or body radius plus wall
+#: half-thickness) that a body may move in one physics step; see :func:`check_step_motion`.
+MAX_STEP_FRACTION = 0.5
 
-def _num(owner: str, name: str, value, unit: str = "") -> float:
-    # bool is an int subclass, but a True where a length is expected is a bug, not 1.0
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{owner}.{name} must be a real number{_u(unit)}; got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite{_u(unit)}; got {value!r}")
-    return value
+
+def _real(owner: str, name: str, value, lo: float, hi: float, unit: str = "", *,
+          lo_open: bool = False, hi_open: bool = False) -> float:
+    return check_real(value, f"{owner}.{name}", lo, hi, lo_open=lo_open, hi_open=hi_open,
+                      unit=unit)
+
+
+def _positive(owner: str, name: str, value, hi: float, unit: str = "") -> float:
+    """A real number in ``(0, hi]``."""
+    return _real(owner, name, value, 0.0, hi, unit, lo_open=True)
+
+
+def _nonneg(owner: str, name: str, value, hi: float, unit: str = "") -> float:
+    """A real number in ``[0, hi]``."""
+    return _real(owner, name, value, 0.0, hi, unit)
+
+
+def _range(owner: str, name: str, value, hi: float, unit: str = "", lo_min: float = 0.0,
+           strict_lo: bool = False, strict_hi: bool = False) -> None:
+    """A ``(low, high)`` pair with ``lo_min <= low <= high <= hi`` (``<`` at the outer ends
+    if ``strict_lo`` / ``strict_hi``)."""
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ValueError(f"{owner}.{name} must be a (low, high) pair{_u(unit)}; "
+                         f"got {show(value)}")
+    lo = _real(owner, f"{name}[0]", value[0], lo_min, hi, unit, lo_open=strict_lo,
+               hi_open=strict_hi)
+    hi_v = _real(owner, f"{name}[1]", value[1], lo_min, hi, unit, lo_open=strict_lo,
+                 hi_open=strict_hi)
+    if hi_v < lo:
+        raise ValueError(f"{owner}.{name} must have low <= high{_u(unit)}; got {value!r}")
 
 
 def _u(unit: str) -> str:
     return f" ({unit})" if unit else ""
 
 
-def _positive(owner: str, name: str, value, unit: str = "") -> None:
-    v = _num(owner, name, value, unit)
-    if not v > 0.0:
-        raise ValueError(f"{owner}.{name} must be > 0{_u(unit)}; got {value!r}")
-
-
-def _nonneg(owner: str, name: str, value, unit: str = "") -> None:
-    v = _num(owner, name, value, unit)
-    if v < 0.0:
-        raise ValueError(f"{owner}.{name} must be >= 0{_u(unit)}; got {value!r}")
-
-
-def _interval(owner: str, name: str, value, lo: float, hi: float, unit: str = "") -> None:
-    v = _num(owner, name, value, unit)
-    if not lo <= v <= hi:
-        raise ValueError(f"{owner}.{name} must be in [{lo}, {hi}]{_u(unit)}; got {value!r}")
-
-
-def _range(owner: str, name: str, value, unit: str = "", lo_min: float = 0.0,
-           strict_lo: bool = False) -> None:
-    """A ``(low, high)`` pair with ``lo_min <= low <= high`` (``<`` if ``strict_lo``)."""
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
-        raise ValueError(f"{owner}.{name} must be a (low, high) pair{_u(unit)}; got {value!r}")
-    lo = _num(owner, f"{name}[0]", value[0], unit)
-    hi = _num(owner, f"{name}[1]", value[1], unit)
-    if (lo <= lo_min) if strict_lo else (lo < lo_min):
-        op = ">" if strict_lo else ">="
-        raise ValueError(f"{owner}.{name} low end must be {op} {lo_min}{_u(unit)}; got {value!r}")
-    if hi < lo:
-        raise ValueError(f"{owner}.{name} must have low <= high{_u(unit)}; got {value!r}")
-
-
 def _choice(owner: str, name: str, value, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{owner}.{name} must be one of {allowed}; got {value!r}")
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{owner}.{name} must be one of {allowed}; got {show(value)}")
 
 
-def _integer(owner: str, name: str, value, lo: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < lo:
-        raise ValueError(f"{owner}.{name} must be an integer >= {lo}; got {value!r}")
+def _integer(owner: str, name: str, value, lo: int, hi: int) -> None:
+    check_integer(value, f"{owner}.{name}", lo, hi)
 
 
 # --------------------------------------------------------------------------------------
@@ -98,13 +106,19 @@ def _integer(owner: str, name: str, value, lo: int) -> None:
 class WorldConfig:
     """Physics and floor layout.
 
+    Every numeric field has a range, given in brackets (units as stated); a value outside
+    it, a non-number or a bool raises ``ValueError`` naming the field and the range.
+
     Attributes
     ----------
     dt : float
-        Physics time step (s); 0.04 s is the paper's time step.
+        Physics time step (s), in [1e-4, 1]; 0.04 s is the paper's time step. With the
+        bodies' speeds it must also keep every contact resolvable: no body may move more
+        than :data:`MAX_STEP_FRACTION` of a contact distance in one step (see
+        :func:`check_step_motion`; with the default bodies dt <= 0.111 s).
     substeps : int
-        Physics steps per control period (per :meth:`World.step`). Default 3, i.e. a
-        control period of 0.12 s: a walking pedestrian moves 12-18 cm and the robot at
+        Physics steps per control period (per :meth:`World.step`), in [1, 100]. Default 3,
+        i.e. a control period of 0.12 s: a walking pedestrian moves 12-18 cm and the robot at
         most 12 cm per decision (fine enough to steer around a 0.6 m body, and about a
         human reaction time), while a 15 s encounter stays ~125 decisions long, short
         enough for RL credit assignment. It also keeps three pymunk steps per env step
@@ -115,17 +129,20 @@ class WorldConfig:
         running to the floor border) or ``"none"`` (no walls; the floor square only bounds
         where scenarios place agents).
     floor_size : float
-        Side of the square floor (m). Default 14 m.
+        Side of the square floor (m), in [1, 1000]. Default 14 m.
     floor_center : (float, float)
-        Centre of the floor (m). Default (1, 5) so that the paper's geometry (robot at
-        (2, 0), human at (4, 10), crossing at (0.35, 7.77)) lies inside the default floor
-        with >= 2 m to every wall; all other scenarios are placed around this centre.
+        Centre of the floor (m), each coordinate in [-1e4, 1e4]. Default (1, 5) so that
+        the paper's geometry (robot at (2, 0), human at (4, 10), crossing at (0.35, 7.77))
+        lies inside the default floor with >= 2 m to every wall; all other scenarios are
+        placed around this centre.
     corridor_width : float
-        Free width of each corridor of the ``"corridor"`` map (m).
+        Free width of each corridor of the ``"corridor"`` map (m), in [0.1, 1000] and
+        < ``floor_size``.
     wall_radius : float
-        Half-thickness of the wall segments (m).
+        Half-thickness of the wall segments (m), in [0.001, 1].
     contact_slop : float
-        Overlap left in place while two shapes are pressed together (m); deeper overlap is
+        Overlap left in place while two shapes are pressed together (m), in [0, 0.05]
+        (small against any body); deeper overlap is
         pushed out within one physics step. Keeping a few mm keeps a pressed contact
         continuously detected instead of flickering.
     """
@@ -144,23 +161,23 @@ class WorldConfig:
 
     def validate(self) -> None:
         o = "WorldConfig"
-        _positive(o, "dt", self.dt, "s")
-        _integer(o, "substeps", self.substeps, 1)
+        _real(o, "dt", self.dt, 1e-4, 1.0, "s")
+        _integer(o, "substeps", self.substeps, 1, 100)
         _choice(o, "map", self.map, MAPS)
-        _positive(o, "floor_size", self.floor_size, "m")
+        _real(o, "floor_size", self.floor_size, 1.0, MAX_LENGTH, "m")
         c = self.floor_center
         if not isinstance(c, (tuple, list)) or len(c) != 2:
-            raise ValueError(f"{o}.floor_center must be an (x, y) pair (m); got {c!r}")
-        _num(o, "floor_center[0]", c[0], "m")
-        _num(o, "floor_center[1]", c[1], "m")
-        _positive(o, "corridor_width", self.corridor_width, "m")
+            raise ValueError(f"{o}.floor_center must be an (x, y) pair (m); got {show(c)}")
+        _real(o, "floor_center[0]", c[0], -MAX_COORD, MAX_COORD, "m")
+        _real(o, "floor_center[1]", c[1], -MAX_COORD, MAX_COORD, "m")
+        _real(o, "corridor_width", self.corridor_width, 0.1, MAX_LENGTH, "m")
         if self.corridor_width >= self.floor_size:
             raise ValueError(
                 f"{o}.corridor_width must be < floor_size ({self.floor_size} m); "
                 f"got {self.corridor_width!r}"
             )
-        _positive(o, "wall_radius", self.wall_radius, "m")
-        _nonneg(o, "contact_slop", self.contact_slop, "m")
+        _real(o, "wall_radius", self.wall_radius, 1e-3, 1.0, "m")
+        _nonneg(o, "contact_slop", self.contact_slop, 0.05, "m")
 
     @property
     def control_dt(self) -> float:
@@ -184,32 +201,35 @@ class RobotConfig:
     ``+-max_wheel_speed``, and every physics step each wheel moves towards its target by
     at most ``max_wheel_accel * dt``.
 
+    Ranges in brackets; a value outside raises ``ValueError`` naming the field.
+
     Attributes
     ----------
     radius : float
-        Body radius (m).
+        Body radius (m), in [0.01, 5].
     wheel_base : float
-        Distance between the wheels (m).
+        Distance between the wheels (m), in [0.01, 10].
     max_wheel_speed : float
-        Rim-speed limit of each wheel (m/s).
+        Rim-speed limit of each wheel (m/s), in (0, 10].
     max_wheel_accel : float
-        Rim-acceleration limit of each wheel (m/s^2); also the robot's linear
+        Rim-acceleration limit of each wheel (m/s^2), in [0.01, 100]; also the robot's linear
         acceleration limit when both wheels accelerate together.
     max_v : float
-        Forward-speed command limit (m/s), applied symmetrically (reverse too);
-        must be <= ``max_wheel_speed``.
+        Forward-speed command limit (m/s), in (0, max_wheel_speed], applied
+        symmetrically (reverse too).
     max_omega : float
-        Turn-rate command limit (rad/s).
+        Turn-rate command limit (rad/s), in (0, 50].
     mass : float
-        Body mass (kg); sets how hard the robot shoves the pedestrian in a contact.
+        Body mass (kg), in [0.1, 1e4]; sets how hard the robot shoves the pedestrian in a
+        contact.
     odom_heading_std : float
-        Std of the Gaussian noise on the odometry heading ``phi_R`` (rad); the paper's
-        0.02 rad.
+        Std of the Gaussian noise on the odometry heading ``phi_R`` (rad), in [0, pi]; the
+        paper's 0.02 rad.
     odom_position_std : float
-        Std of the Gaussian noise on each odometry position coordinate (m); the paper's
-        0.02 m.
+        Std of the Gaussian noise on each odometry position coordinate (m), in [0, 10];
+        the paper's 0.02 m.
     goal_tolerance : float
-        Distance from the goal within which the robot counts as arrived (m).
+        Distance from the goal within which the robot counts as arrived (m), in (0, 10].
     """
 
     radius: float = 0.3
@@ -228,52 +248,57 @@ class RobotConfig:
 
     def validate(self) -> None:
         o = "RobotConfig"
-        _positive(o, "radius", self.radius, "m")
-        _positive(o, "wheel_base", self.wheel_base, "m")
-        _positive(o, "max_wheel_speed", self.max_wheel_speed, "m/s")
-        _positive(o, "max_wheel_accel", self.max_wheel_accel, "m/s^2")
-        _positive(o, "max_v", self.max_v, "m/s")
+        _real(o, "radius", self.radius, 0.01, 5.0, "m")
+        _real(o, "wheel_base", self.wheel_base, 0.01, 10.0, "m")
+        _positive(o, "max_wheel_speed", self.max_wheel_speed, MAX_SPEED, "m/s")
+        _real(o, "max_wheel_accel", self.max_wheel_accel, 0.01, 100.0, "m/s^2")
+        _positive(o, "max_v", self.max_v, MAX_SPEED, "m/s")
         if self.max_v > self.max_wheel_speed:
             raise ValueError(
                 f"{o}.max_v must be <= max_wheel_speed ({self.max_wheel_speed} m/s); "
                 f"got {self.max_v!r}"
             )
-        _positive(o, "max_omega", self.max_omega, "rad/s")
-        _positive(o, "mass", self.mass, "kg")
-        _nonneg(o, "odom_heading_std", self.odom_heading_std, "rad")
-        _nonneg(o, "odom_position_std", self.odom_position_std, "m")
-        _positive(o, "goal_tolerance", self.goal_tolerance, "m")
+        _positive(o, "max_omega", self.max_omega, 50.0, "rad/s")
+        _real(o, "mass", self.mass, 0.1, 1e4, "kg")
+        _nonneg(o, "odom_heading_std", self.odom_heading_std, MAX_ANGLE_STD, "rad")
+        _nonneg(o, "odom_position_std", self.odom_position_std, 10.0, "m")
+        _positive(o, "goal_tolerance", self.goal_tolerance, 10.0, "m")
 
 
 @dataclass(frozen=True)
 class PedestrianConfig:
     """The pedestrian: a disc walking to its goal with an Ornstein-Uhlenbeck heading.
 
+    Ranges in brackets; a value outside raises ``ValueError`` naming the field.
+
     Attributes
     ----------
     radius : float
-        Body radius (m).
+        Body radius (m), in [0.01, 5].
     mass : float
-        Body mass (kg).
+        Body mass (kg), in [0.1, 1e4].
     speed_range : (float, float)
-        Preferred walking speed, drawn uniformly per episode (m/s).
+        Preferred walking speed, drawn uniformly per episode (m/s), both ends in [0, 10].
     heading_std : float
-        Stationary std of the heading's deviation from the goal direction (rad).
+        Stationary std of the heading's deviation from the goal direction (rad), in
+        [0, pi].
     heading_tau : float
-        Correlation time of that deviation (s): its autocorrelation at lag ``t`` is
+        Correlation time of that deviation (s), in [1e-3, 1e4]: its autocorrelation at lag ``t`` is
         ``exp(-t / heading_tau)``.
     behaviour : str
         ``"ou_walker"``: ignores the robot. ``"social_force"``: the same walker plus a
         repulsive velocity from the robot when it is close, in front and approaching,
         which slows the pedestrian and makes it sidestep (see :mod:`hrnav_env.world.world`).
     social_strength : float
-        Peak repulsive speed at contact (m/s); 0 reproduces the ``ou_walker`` exactly.
+        Peak repulsive speed at contact (m/s), in [0, 10]; 0 reproduces the ``ou_walker``
+        exactly.
     social_range : float
-        Decay length of the repulsion with the body-to-body gap (m).
+        Decay length of the repulsion with the body-to-body gap (m), in [0.01, 10].
     social_sidestep : float
-        Lateral (sidestep) share of the repulsion relative to its push-back part (-).
+        Lateral (sidestep) share of the repulsion relative to its push-back part (-), in
+        [0, 10].
     goal_tolerance : float
-        Distance from the goal at which the pedestrian stops (m).
+        Distance from the goal at which the pedestrian stops (m), in (0, 10].
     """
 
     radius: float = 0.3
@@ -292,16 +317,16 @@ class PedestrianConfig:
 
     def validate(self) -> None:
         o = "PedestrianConfig"
-        _positive(o, "radius", self.radius, "m")
-        _positive(o, "mass", self.mass, "kg")
-        _range(o, "speed_range", self.speed_range, "m/s", lo_min=0.0)
-        _nonneg(o, "heading_std", self.heading_std, "rad")
-        _positive(o, "heading_tau", self.heading_tau, "s")
+        _real(o, "radius", self.radius, 0.01, 5.0, "m")
+        _real(o, "mass", self.mass, 0.1, 1e4, "kg")
+        _range(o, "speed_range", self.speed_range, MAX_SPEED, "m/s", lo_min=0.0)
+        _nonneg(o, "heading_std", self.heading_std, MAX_ANGLE_STD, "rad")
+        _real(o, "heading_tau", self.heading_tau, 1e-3, 1e4, "s")
         _choice(o, "behaviour", self.behaviour, BEHAVIOURS)
-        _nonneg(o, "social_strength", self.social_strength, "m/s")
-        _positive(o, "social_range", self.social_range, "m")
-        _nonneg(o, "social_sidestep", self.social_sidestep)
-        _positive(o, "goal_tolerance", self.goal_tolerance, "m")
+        _nonneg(o, "social_strength", self.social_strength, MAX_SPEED, "m/s")
+        _real(o, "social_range", self.social_range, 0.01, 10.0, "m")
+        _nonneg(o, "social_sidestep", self.social_sidestep, 10.0)
+        _positive(o, "goal_tolerance", self.goal_tolerance, 10.0, "m")
 
 
 @dataclass(frozen=True)
@@ -311,10 +336,10 @@ class SensorConfig:
     Attributes
     ----------
     heading_std : float
-        Std of the Gaussian noise on the measured walking direction (rad); the paper's
-        0.02 rad.
+        Std of the Gaussian noise on the measured walking direction (rad), in [0, pi];
+        the paper's 0.02 rad.
     position_std : float
-        Std of the Gaussian noise on each measured position coordinate (m).
+        Std of the Gaussian noise on each measured position coordinate (m), in [0, 10].
     """
 
     heading_std: float = 0.02
@@ -324,13 +349,17 @@ class SensorConfig:
         self.validate()
 
     def validate(self) -> None:
-        _nonneg("SensorConfig", "heading_std", self.heading_std, "rad")
-        _nonneg("SensorConfig", "position_std", self.position_std, "m")
+        _nonneg("SensorConfig", "heading_std", self.heading_std, MAX_ANGLE_STD, "rad")
+        _nonneg("SensorConfig", "position_std", self.position_std, 10.0, "m")
 
 
 @dataclass(frozen=True)
 class ScenarioConfig:
     """How episodes are drawn (see :mod:`hrnav_env.world.scenarios`).
+
+    Ranges in brackets; a value outside raises ``ValueError`` naming the field. Lengths
+    are capped at 1000 m (the largest floor); whether they fit the actual floor is checked
+    by :class:`~hrnav_env.world.World` with a dry-run draw.
 
     Attributes
     ----------
@@ -338,41 +367,43 @@ class ScenarioConfig:
         Default scenario of :meth:`World.reset`: ``"crossing"``, ``"paper"``,
         ``"head_on"`` or ``"random"``.
     no_conflict_share : float
-        Share of ``"crossing"`` episodes drawn without a conflict (-), so that always
-        yielding is not optimal.
+        Share of ``"crossing"`` episodes drawn without a conflict (-), in [0, 1], so that
+        always yielding is not optimal.
     max_gap : float
-        Conflict episodes have an arrival-time gap uniform in ``[-max_gap, max_gap]`` (s);
-        also the threshold of the ``conflict`` flag of the other scenarios.
+        Conflict episodes have an arrival-time gap uniform in ``[-max_gap, max_gap]`` (s),
+        in (0, 100]; also the threshold of the ``conflict`` flag of the other scenarios.
     no_conflict_min_gap : float
-        No-conflict episodes have ``|gap| >= no_conflict_min_gap`` (s) or paths that do
-        not cross ahead of both agents; must be > ``max_gap``.
+        No-conflict episodes have ``|gap| >= no_conflict_min_gap`` (s), in (max_gap, 1000],
+        or paths that do not cross ahead of both agents.
     no_conflict_gap_spread : float
-        No-conflict gaps are drawn from ``[min_gap, min_gap + spread]`` in magnitude (s).
+        No-conflict gaps are drawn from ``[min_gap, min_gap + spread]`` in magnitude (s);
+        spread in [0, 1000].
     crossing_angle_range : (float, float)
         Range of ``|phi_H - phi_R|`` at the crossing (rad), within (0, pi); the sign is
         random (mirrored encounters). Default 45-135 deg. The corridor map always uses 90
         deg.
     robot_speed : float
-        Nominal cruise speed of the robot used to time encounters (m/s); the robot is
-        assumed to start from rest and accelerate at ``RobotConfig.max_wheel_accel``.
-        Must not exceed ``RobotConfig.max_v``.
+        Nominal cruise speed of the robot used to time encounters (m/s), in
+        (0, RobotConfig.max_v]; the robot is assumed to start from rest and accelerate at
+        ``RobotConfig.max_wheel_accel``.
     robot_distance_range : (float, float)
-        Robot's start distance to the crossing (m).
+        Robot's start distance to the crossing (m), both ends in (0, 1000].
     ped_distance_range : (float, float)
-        Pedestrian's start distance to the crossing in conflict episodes (m).
+        Pedestrian's start distance to the crossing in conflict episodes (m), both ends in
+        (0, 1000].
     goal_beyond_range : (float, float)
-        How far past the crossing each agent's goal lies (m).
+        How far past the crossing each agent's goal lies (m), both ends in [0, 1000].
     crossing_offset : float
         Crossing point drawn uniformly within +-crossing_offset of the floor centre in x
-        and y (m); on the corridor map, the lateral lane offsets instead.
+        and y (m), in [0, 1000]; on the corridor map, the lateral lane offsets instead.
     head_on_distance_range : (float, float)
-        Start distance between the agents in ``"head_on"`` (m).
+        Start distance between the agents in ``"head_on"`` (m), both ends in (0, 1000].
     random_min_distance : float
-        ``"random"``: minimum start-to-goal distance of each agent (m).
+        ``"random"``: minimum start-to-goal distance of each agent (m), in (0, 1000].
     wall_clearance : float
-        Extra gap between a placed body and any wall, beyond its radius (m).
+        Extra gap between a placed body and any wall, beyond its radius (m), in [0, 100].
     max_attempts : int
-        Rejection-sampling attempts before giving up with an error.
+        Rejection-sampling attempts before giving up with an error, in [1, 100000].
     """
 
     name: str = "crossing"
@@ -397,31 +428,29 @@ class ScenarioConfig:
     def validate(self) -> None:
         o = "ScenarioConfig"
         _choice(o, "name", self.name, SCENARIOS)
-        _interval(o, "no_conflict_share", self.no_conflict_share, 0.0, 1.0)
-        _positive(o, "max_gap", self.max_gap, "s")
-        _positive(o, "no_conflict_min_gap", self.no_conflict_min_gap, "s")
+        _real(o, "no_conflict_share", self.no_conflict_share, 0.0, 1.0)
+        _positive(o, "max_gap", self.max_gap, 100.0, "s")
+        _positive(o, "no_conflict_min_gap", self.no_conflict_min_gap, 1000.0, "s")
         if self.no_conflict_min_gap <= self.max_gap:
             raise ValueError(
                 f"{o}.no_conflict_min_gap must be > max_gap ({self.max_gap} s); "
                 f"got {self.no_conflict_min_gap!r}"
             )
-        _nonneg(o, "no_conflict_gap_spread", self.no_conflict_gap_spread, "s")
-        _range(o, "crossing_angle_range", self.crossing_angle_range, "rad", 0.0, strict_lo=True)
-        if self.crossing_angle_range[1] >= math.pi:
-            raise ValueError(
-                f"{o}.crossing_angle_range must lie within (0, pi) rad; "
-                f"got {self.crossing_angle_range!r}"
-            )
-        _positive(o, "robot_speed", self.robot_speed, "m/s")
-        _range(o, "robot_distance_range", self.robot_distance_range, "m", 0.0, strict_lo=True)
-        _range(o, "ped_distance_range", self.ped_distance_range, "m", 0.0, strict_lo=True)
-        _range(o, "goal_beyond_range", self.goal_beyond_range, "m", 0.0)
-        _nonneg(o, "crossing_offset", self.crossing_offset, "m")
-        _range(o, "head_on_distance_range", self.head_on_distance_range, "m", 0.0,
+        _nonneg(o, "no_conflict_gap_spread", self.no_conflict_gap_spread, 1000.0, "s")
+        _range(o, "crossing_angle_range", self.crossing_angle_range, math.pi, "rad", 0.0,
+               strict_lo=True, strict_hi=True)
+        _positive(o, "robot_speed", self.robot_speed, MAX_SPEED, "m/s")
+        _range(o, "robot_distance_range", self.robot_distance_range, MAX_LENGTH, "m", 0.0,
                strict_lo=True)
-        _positive(o, "random_min_distance", self.random_min_distance, "m")
-        _nonneg(o, "wall_clearance", self.wall_clearance, "m")
-        _integer(o, "max_attempts", self.max_attempts, 1)
+        _range(o, "ped_distance_range", self.ped_distance_range, MAX_LENGTH, "m", 0.0,
+               strict_lo=True)
+        _range(o, "goal_beyond_range", self.goal_beyond_range, MAX_LENGTH, "m", 0.0)
+        _nonneg(o, "crossing_offset", self.crossing_offset, MAX_LENGTH, "m")
+        _range(o, "head_on_distance_range", self.head_on_distance_range, MAX_LENGTH, "m", 0.0,
+               strict_lo=True)
+        _positive(o, "random_min_distance", self.random_min_distance, MAX_LENGTH, "m")
+        _nonneg(o, "wall_clearance", self.wall_clearance, 100.0, "m")
+        _integer(o, "max_attempts", self.max_attempts, 1, 100_000)
 
 
 def check_compatible(world: WorldConfig, robot: RobotConfig, pedestrian: PedestrianConfig,
@@ -440,7 +469,41 @@ def check_compatible(world: WorldConfig, robot: RobotConfig, pedestrian: Pedestr
             f"ScenarioConfig.robot_speed must be <= RobotConfig.max_v ({robot.max_v} m/s); "
             f"got {scenario.robot_speed!r}"
         )
+    check_step_motion(world, robot, pedestrian)
     check_scenario_name(scenario.name, world, pedestrian)
+
+
+def check_step_motion(world: WorldConfig, robot: RobotConfig,
+                      pedestrian: PedestrianConfig) -> None:
+    """Is ``world.dt`` short enough for the contact response to hold?
+
+    The world resolves a contact in the physics step after pymunk reports it (see
+    :mod:`hrnav_env.world.world`), so the first overlap is up to one step of closing
+    motion. Once that overlap reaches the contact distance (body radius plus wall
+    half-thickness, or the sum of both radii) a body's centre is past the other shape's
+    centre line, the contact normal flips and the body is pushed *through* (with
+    ``dt = 0.5`` s the robot drives out of the walled floor). So at the fastest speeds the
+    bodies can have (robot: ``max_wheel_speed``; pedestrian: the top of ``speed_range``;
+    closing: their sum) one step may cover at most :data:`MAX_STEP_FRACTION` of each
+    contact distance. Raises ``ValueError`` naming ``WorldConfig.dt`` and its largest
+    allowed value.
+    """
+    v_r, v_h = robot.max_wheel_speed, pedestrian.speed_range[1]
+    cases = [("robot and pedestrian closing in", v_r + v_h, robot.radius + pedestrian.radius)]
+    if world.map != "none":
+        cases += [("the robot driving into a wall", v_r, robot.radius + world.wall_radius),
+                  ("the pedestrian walking into a wall", v_h,
+                   pedestrian.radius + world.wall_radius)]
+    for what, speed, dist in cases:
+        dt_max = MAX_STEP_FRACTION * dist / speed if speed > 0.0 else math.inf
+        if world.dt > dt_max:
+            raise ValueError(
+                f"WorldConfig.dt must be <= {dt_max:.4g} s for these bodies and speeds: "
+                f"{what} at {speed:g} m/s would move {speed * world.dt:.3g} m per physics "
+                f"step, more than {MAX_STEP_FRACTION:g} x their contact distance "
+                f"{dist:g} m, and could pass through; got {world.dt!r} (lower dt or the "
+                f"speeds)"
+            )
 
 
 def check_scenario_name(name: str, world: WorldConfig, pedestrian: PedestrianConfig) -> None:

@@ -16,7 +16,10 @@ handlers record each contact's normal and depth, and the next step's drive veloc
 loses its component *into* the touching shape and gains a push-out that removes any
 overlap beyond ``WorldConfig.contact_slop`` within that step (split evenly between robot
 and pedestrian). Agents slide along walls and around each other; the first-contact
-overlap is at most one step of closing motion (<= 4 cm into a wall at 1 m/s); beyond
+overlap is at most one step of closing motion (<= 4 cm into a wall at 1 m/s). An overlap
+as deep as the contact distance would put a centre past the other shape's centre line and
+push the body through it, so the configs cap that motion per step at half the contact
+distance (:func:`hrnav_env.world.config.check_step_motion`, which bounds ``dt``); beyond
 resolving an overlap neither agent shoves the other (a pedestrian walking into the robot
 slides round it, a robot driving into the pedestrian stops, its wheels slipping).
 pymunk's own position correction is switched off (``collision_bias = 1``), so every
