@@ -349,6 +349,9 @@ def test_stepping_the_raw_class_before_reset_says_so():
 def test_shield_threshold_must_be_a_real_number_in_range(threshold):
     with pytest.raises(ValueError, match="threshold"):
         SafetyShield(HRCrossingEnv(), threshold=threshold)
+    shield = SafetyShield(HRCrossingEnv())
+    with pytest.raises(ValueError, match="threshold"):
+        shield.threshold = threshold
 
 
 @pytest.mark.parametrize("n_speeds", [True, 5.0, "5", None, 1, np.float64(5), 10**5])

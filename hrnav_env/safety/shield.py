@@ -49,16 +49,24 @@ class SafetyShield(gym.Wrapper):
 
     def __init__(self, env: gym.Env, threshold: float = 0.2, n_speeds: int = 21):
         super().__init__(env)
-        threshold = check_real(threshold, "threshold", 0.0, 1.0, lo_open=True)
+        self.threshold = threshold
         n_speeds = check_integer(n_speeds, "n_speeds", 2, MAX_SPEEDS)
         base = env.unwrapped
         if not hasattr(base, "predicted_risk"):
             raise ValueError("SafetyShield needs an HRCrossing-v0 environment")
         if base.config.action_mode != "unicycle":
             raise ValueError("SafetyShield needs action_mode='unicycle'")
-        self.threshold = threshold
         self._max_v = base.config.robot.max_v
         self._speeds = [self._max_v * k / (n_speeds - 1) for k in range(n_speeds)]
+
+    @property
+    def threshold(self) -> float:
+        """Largest acceptable predicted risk; checked again when set."""
+        return self._threshold
+
+    @threshold.setter
+    def threshold(self, value: float) -> None:
+        self._threshold = check_real(value, "threshold", 0.0, 1.0, lo_open=True)
 
     def shield_action(self, action):
         """The action to execute and the ``info["shield"]`` record for ``action``."""

@@ -106,8 +106,9 @@ def _integer(owner: str, name: str, value, lo: int, hi: int) -> None:
 class WorldConfig:
     """Physics and floor layout.
 
-    Every numeric field has a range, given in brackets (units as stated); a value outside
-    it, a non-number or a bool raises ``ValueError`` naming the field and the range.
+    Every numeric field states its range ("in [a, b]"; a round bracket excludes that end);
+    a value outside it, a non-number or a bool raises ``ValueError`` naming the field and
+    the range.
 
     Attributes
     ----------
@@ -201,7 +202,8 @@ class RobotConfig:
     ``+-max_wheel_speed``, and every physics step each wheel moves towards its target by
     at most ``max_wheel_accel * dt``.
 
-    Ranges in brackets; a value outside raises ``ValueError`` naming the field.
+    Each numeric field states its range; a value outside raises ``ValueError`` naming
+    the field.
 
     Attributes
     ----------
@@ -269,7 +271,8 @@ class RobotConfig:
 class PedestrianConfig:
     """The pedestrian: a disc walking to its goal with an Ornstein-Uhlenbeck heading.
 
-    Ranges in brackets; a value outside raises ``ValueError`` naming the field.
+    Each numeric field states its range; a value outside raises ``ValueError`` naming
+    the field.
 
     Attributes
     ----------
@@ -357,9 +360,9 @@ class SensorConfig:
 class ScenarioConfig:
     """How episodes are drawn (see :mod:`hrnav_env.world.scenarios`).
 
-    Ranges in brackets; a value outside raises ``ValueError`` naming the field. Lengths
-    are capped at 1000 m (the largest floor); whether they fit the actual floor is checked
-    by :class:`~hrnav_env.world.World` with a dry-run draw.
+    Each numeric field states its range; a value outside raises ``ValueError`` naming
+    the field. Lengths are capped at 1000 m (the largest floor); whether they fit the
+    actual floor is checked by :class:`~hrnav_env.world.World` with a dry-run draw.
 
     Attributes
     ----------
