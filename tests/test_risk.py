@@ -74,7 +74,7 @@ def test_matches_monte_carlo_of_the_arrival_gap_with_speed_uncertainty():
     speeds = v_h + math.sqrt(var_v) * rng.standard_normal(len(pts))
     p_r, p_h = -4.0 * u_r, -5.5 * u_h
     dt = (pts - p_r) @ u_r / v_r - (pts - p_h) @ u_h / speeds
-    cfg = RiskConfig(sigma_floor=1e-6)
+    cfg = RiskConfig(sigma_floor=1e-3)  # the smallest allowed; negligible against sigma
     res = _risk(phi_r, phi_h, 4.0, 5.5, cov=(0.09, 0.03, 0.05), v_r=v_r, v_h=v_h,
                 var_v=var_v, cfg=cfg)
     assert abs(res.mu - (4.0 / v_r - 5.5 / v_h)) < 1e-12

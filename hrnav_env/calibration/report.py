@@ -53,6 +53,9 @@ PRIMARY = Condition("crossing", 0.1, "go_to_goal")
 NOISE_LEVELS = (0.02, 0.05, 0.1, 0.2, 0.3)
 OTHER_SCENARIOS = ("head_on", "random", "paper")
 FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
+#: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
+#: baseline) scores a finite value; small against every method's own std (> 0.05 m).
+NLL_FLOOR = 0.01
 
 #: The issue's targets on the primary set (sigma points, the env's default method).
 TARGETS = {
@@ -129,7 +132,7 @@ def score(r, p=None, crossing: bool = True) -> dict:
         mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
         cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
                         np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
-        out["crossing"] = summarize_crossing(x, mean, cov) if h.any() else None
+        out["crossing"] = summarize_crossing(x, mean, cov, NLL_FLOOR) if h.any() else None
     out["episodes"] = r.episodes
     out["collision_rate"] = r.collisions / max(r.episodes, 1)
     return out
@@ -206,7 +209,7 @@ def score_crossing_only(r) -> dict | None:
     mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
     cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
                     np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
-    return summarize_crossing(x, mean, cov)
+    return summarize_crossing(x, mean, cov, NLL_FLOOR)
 
 
 def check_targets(primary: dict) -> list[dict]:
@@ -294,7 +297,10 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
     for t in res["targets"]:
         lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
-    for name, s in res["primary"].items():
+    order = [m for m in res["primary"] if m in METHODS] + [
+        m for m in (STATIC, "mean_only", "constant_velocity") if m in res["primary"]]
+    for name in order:
+        s = res["primary"][name]
         label = {"mean_only": "mean only (zero crossing covariance)",
                  "constant_velocity": "constant velocity (tracker draws)",
                  STATIC: "sigma points, static (no growth to arrival)"}.get(name, name)

@@ -48,15 +48,18 @@ POLICIES = {
 #: Proportional gain of the goal steering (rad/s per rad), as agents.GoToGoal.
 STEER_GAIN = 3.0
 
-#: Fields recorded per step (arrays of this length in :class:`Rollouts`).
-STEP_FIELDS = (
+#: What the robot predicted at each step (filled as the step is taken).
+PREDICTION_FIELDS = (
     "episode", "step", "time", "cost", "applies", "mu", "sigma", "window", "var_crossing",
     "var_speed", "t_robot", "t_human", "lookahead", "valid",
     "xc", "yc", "pxx", "pxy", "pyy",
     "robot_phi", "robot_x", "robot_y", "robot_v", "v_cmd",
     "ped_phi", "ped_x", "ped_y", "ped_v", "ped_var_v", "ped_cov",
-    "event", "known", "real_x", "real_y", "has_real", "real_gap",
 )
+#: What then happened (filled once the episode is over).
+OUTCOME_FIELDS = ("event", "known", "real_x", "real_y", "has_real", "real_gap")
+#: Fields recorded per step (arrays of this length in :class:`Rollouts`).
+STEP_FIELDS = PREDICTION_FIELDS + OUTCOME_FIELDS
 
 
 @dataclass(frozen=True)
@@ -224,5 +227,5 @@ def _record(rows: dict, env, info: dict, ep: int, k: int) -> None:
         phr, xr, yr, e.robot_speed, e.commanded_speed,
         phh, xh, yh, e.pedestrian_speed, e.pedestrian_speed_var, e.pedestrian_cov,
     )
-    for name, v in zip(STEP_FIELDS, values, strict=True):
+    for name, v in zip(PREDICTION_FIELDS, values, strict=True):
         rows[name].append(v)

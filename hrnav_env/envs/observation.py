@@ -23,11 +23,12 @@ index  name            meaning
 10     cross_y         ... y / D
 11     s_robot         robot's signed distance to the crossing along its heading / D
 12     s_human         pedestrian's signed distance to the crossing / D
-13     t_robot         robot's time to the crossing (at max(v, v_min)) / T
+13     t_robot         robot's time to the crossing holding its command (speed ramp) / T
 14     t_human         pedestrian's time to the crossing / T
 15     valid           1 if the paths cross ahead of both agents, else 0
 -----  --------------  ---------------------------------------------------------------------
-                       *crossing uncertainty* (also ``crossing_covariance=True``)
+                       *crossing uncertainty* (also ``crossing_covariance=True``), of the
+                       inputs grown to the arrival time (:mod:`hrnav_env.perception`)
 16     std_x           crossing std along the robot's heading, squashed s / (s + S)
 17     std_y           crossing std across the robot's heading, squashed
 18     rho             correlation of the two, robot frame

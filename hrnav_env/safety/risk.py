@@ -44,7 +44,7 @@ calibration study can score variants (a zero crossing covariance, the "mean only
 baseline) from the same terms.
 
 Everything here works on plain floats (one problem per call, as the environment needs
-it every step) and uses only :mod:`math` (numpy for the config's type check).
+it every step) and uses only :mod:`math`.
 """
 
 from __future__ import annotations
@@ -53,9 +53,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
-
-from ..core._checks import check_positive
+from .._validate import check_flag, check_real
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
@@ -69,9 +67,9 @@ class RiskConfig:
     margin : float
         Clearance between the bodies that counts as a conflict [m], in [0, 5]. Default 0.2.
     v_min : float
-        Speed floor for times to the crossing [m/s], in (0, 5]. Default 0.1.
+        Speed floor for times to the crossing [m/s], in [0.01, 5]. Default 0.1.
     sigma_floor : float
-        Minimum std of the arrival-time gap [s], in [1e-6, 10]: the timing error left when
+        Minimum std of the arrival-time gap [s], in [0.001, 10]: the timing error left when
         every input is known (the discrete control step, the bodies not being discs on
         lines). Default 0.05.
     horizon : float
@@ -103,28 +101,16 @@ class RiskConfig:
     grow_to_arrival: bool = True
 
     def __post_init__(self):
-        _bounded(self.margin, "risk.margin", 0.0, 5.0)
-        _bounded(self.v_min, "risk.v_min", 0.0, 5.0, open_lo=True)
-        _bounded(self.sigma_floor, "risk.sigma_floor", 1e-6, 10.0)
-        _bounded(self.horizon, "risk.horizon", 0.0, 1000.0, open_lo=True)
-        _bounded(self.parallel_sin, "risk.parallel_sin", 0.0, 1.0, open_hi=True)
-        _bounded(self.robot_heading_rate, "risk.robot_heading_rate", 0.0, 10.0)
-        if not isinstance(self.grow_to_arrival, (bool, np.bool_)):
-            raise ValueError(f"risk.grow_to_arrival must be True or False; got "
-                             f"{self.grow_to_arrival!r}")
-
-
-def _bounded(value, name: str, lo: float, hi: float, *, open_lo: bool = False,
-             open_hi: bool = False) -> float:
-    """``value`` as a float in the interval, or a ValueError naming ``name`` and the range."""
-    try:
-        v = check_positive(value, name, allow_zero=True)
-    except OverflowError:  # an integer beyond float range
-        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}]; got {value!r}") from None
-    if (v < lo or (open_lo and v == lo)) or (v > hi or (open_hi and v == hi)):
-        lb, rb = "(" if open_lo else "[", ")" if open_hi else "]"
-        raise ValueError(f"{name} must be in {lb}{lo:g}, {hi:g}{rb}; got {value!r}")
-    return v
+        check_real(self.margin, "risk.margin", 0.0, 5.0, unit="m")
+        check_real(self.v_min, "risk.v_min", 0.01, 5.0, unit="m/s")
+        check_real(self.sigma_floor, "risk.sigma_floor", 1e-3, 10.0, unit="s")
+        check_real(self.horizon, "risk.horizon", 0.0, 1000.0, lo_open=True, unit="s")
+        check_real(self.parallel_sin, "risk.parallel_sin", 0.0, 1.0, hi_open=True)
+        check_real(self.robot_heading_rate, "risk.robot_heading_rate", 0.0, 10.0,
+                   unit="rad^2/s")
+        # frozen dataclass: store the plain bool (numpy bools accepted)
+        object.__setattr__(self, "grow_to_arrival",
+                           check_flag(self.grow_to_arrival, "risk.grow_to_arrival"))
 
 
 class ConflictRisk(NamedTuple):

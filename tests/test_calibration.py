@@ -1,0 +1,106 @@
+"""The calibration study: its geometry, its CLI, and the risk's calibration on fixed seeds."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hrnav_env.calibration.report import main, score
+from hrnav_env.calibration.study import TEST_SEED_START, Condition, realised_crossings, rollout
+from hrnav_env.safety.risk import arrival_risk
+
+
+def test_realised_crossing_of_two_straight_walks():
+    # robot along +x from (-4, 0), pedestrian along +y from (1, -3), 0.1 m per step
+    t = np.arange(80) * 0.1
+    robot = np.stack([-4.0 + t, 0.0 * t], axis=1)
+    ped = np.stack([1.0 + 0.0 * t, -3.0 + 0.8 * t], axis=1)
+    pts, found, at_r, at_h = realised_crossings(robot, ped)
+    # the robot passes x = 1 after 50 steps, the pedestrian y = 0 after 37.5
+    assert found[:37].all() and not found[38:].any()
+    np.testing.assert_allclose(pts[found], np.tile([1.0, 0.0], (found.sum(), 1)), atol=1e-9)
+    assert at_r[0] == pytest.approx(50.0) and at_h[0] == pytest.approx(37.5)
+
+
+def test_paths_that_never_meet_have_no_realised_crossing():
+    t = np.arange(30) * 0.1
+    robot = np.stack([t, 0.0 * t], axis=1)
+    ped = np.stack([t, 1.0 + 0.0 * t], axis=1)
+    assert not realised_crossings(robot, ped)[1].any()
+
+
+@pytest.fixture(scope="module")
+def default_rollouts():
+    seeds = range(TEST_SEED_START, TEST_SEED_START + 60)
+    grown = rollout(Condition("crossing", 0.1, "go_to_goal"), "sigma_point", seeds)
+    static = rollout(Condition("crossing", 0.1, "go_to_goal"), "sigma_point", seeds,
+                     env_kwargs={"risk": {"grow_to_arrival": False}})
+    return grown, static
+
+
+def test_cost_is_calibrated_on_fixed_seeds(default_rollouts):
+    grown, _ = default_rollouts
+    s = score(grown)
+    p, c = s["probability"], s["crossing"]
+    assert p["n"] > 2000 and 0.15 < p["base_rate"] < 0.5
+    assert p["ece"] < 0.04, p["ece"]
+    assert p["auroc"] > 0.95, p["auroc"]
+    # the crossing ellipses hold the realised crossings as often as a Gaussian's would
+    assert c["n"] > 500
+    assert 0.32 < c["coverage_1sigma"] < 0.47 and 0.80 < c["coverage_2sigma"] < 0.93, c
+
+
+def test_growth_to_arrival_is_what_makes_the_ellipses_honest(default_rollouts):
+    grown, static = default_rollouts
+    c_grown, c_static = score(grown)["crossing"], score(static)["crossing"]
+    # the paper's static covariance (present uncertainty only) is far too narrow
+    assert c_static["coverage_2sigma"] < 0.6 < c_grown["coverage_2sigma"]
+    assert c_grown["mean_nll"] < c_static["mean_nll"] - 1.0
+
+
+def test_recorded_cost_is_the_risk_model_of_the_recorded_estimate(default_rollouts):
+    r, _ = default_rollouts
+    idx = np.nonzero(r["applies"])[0][::97]
+    from hrnav_env.safety import RiskConfig
+
+    cfg = RiskConfig()
+    for i in idx:
+        res = arrival_risk(r["xc"][i], r["yc"][i], r["pxx"][i], r["pxy"][i], r["pyy"][i],
+                           r["robot_phi"][i], r["robot_x"][i], r["robot_y"][i],
+                           r["ped_phi"][i], r["ped_x"][i], r["ped_y"][i], r["robot_v"][i],
+                           r["v_cmd"][i], r["ped_v"][i], r["ped_var_v"][i], 0.6, 1.0, cfg)
+        assert res.risk == pytest.approx(r["cost"][i], abs=1e-12)
+
+
+def test_cli_quick_run_writes_the_report(tmp_path):
+    out = tmp_path / "cal"
+    assert main(["--episodes", "3", "--quick", "--methods", "linearization,sigma_point",
+                 "--workers", "1", "--out", str(out), "--json"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert {"linearization", "sigma_point", "mean_only", "constant_velocity"} <= set(
+        rep["primary"])
+    assert len(rep["targets"]) == 5
+    for name in ("report.md", "reliability.png", "coverage.png"):
+        assert (out / name).stat().st_size > 0
+    assert "Targets" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--episodes", "0"], "--episodes"),
+    (["--episodes", "x"], "--episodes"),
+    (["--methods", "sigma_point,telepathy"], "methods"),
+    (["--workers", "0"], "--workers"),
+])
+def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_rejects_an_unwritable_out(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(SystemExit) as exc:
+        main(["--episodes", "1", "--out", str(blocker / "sub")])
+    assert exc.value.code == 2 and "--out" in capsys.readouterr().err
