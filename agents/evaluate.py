@@ -1220,14 +1220,31 @@ def build_policies(names: Sequence[str], models_dir: Path | str = "agents/pretra
     return out
 
 
+def _check_heading_std(value: float) -> None:
+    """The env config's rule for the pedestrian heading std (one rule, in one place)."""
+    from hrnav_env import HRCrossingConfig
+
+    HRCrossingConfig.from_kwargs(None, heading_std=value)
+
+
+def heading_std_list(text: str) -> list[float]:
+    """argparse type of ``--heading-stds``: comma-separated values the env accepts."""
+    from hrnav_env.cli import float_list
+
+    return float_list(_check_heading_std, "heading std")(text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    from hrnav_env.cli import int_at_least
+    from hrnav_env.cli import check_output_dir, choice_list, int_at_least
+    from hrnav_env.core import METHODS
 
     parser = argparse.ArgumentParser(
         prog="python -m agents.evaluate",
         description="Evaluate HRCrossing-v0 policies on fixed seeds (EVAL_SEED_START + i) "
-                    "and write a report (Markdown table, JSON, plots).")
+                    "and write a report (Markdown table, JSON, plots).",
+        epilog="Exit status: 0 ok, 1 no policy could be loaded, 2 bad input.")
     parser.add_argument("--policies", default=DEFAULT_POLICIES,
+                        type=choice_list([*BASELINE_POLICIES, *PPO_POLICIES], "policy"),
                         help=f"comma-separated names (default: {DEFAULT_POLICIES})")
     parser.add_argument("--episodes", type=int_at_least(1), default=500,
                         help="episodes per policy")
@@ -1243,10 +1260,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="sample actions instead of deterministic ones")
     parser.add_argument("--sweep", action="store_true",
                         help="sweep pedestrian heading std x uncertainty method instead")
-    parser.add_argument("--heading-stds", default="0.02,0.05,0.1,0.2",
-                        help="sweep: pedestrian heading stds (rad)")
+    parser.add_argument("--heading-stds", type=heading_std_list, default="0.02,0.05,0.1,0.2",
+                        help="sweep: pedestrian heading stds (rad, comma-separated, >= 0)")
     parser.add_argument("--uncertainties", default="linearization,sigma_point",
-                        help="sweep: uncertainty methods")
+                        type=choice_list(METHODS, "uncertainty method"),
+                        help=f"sweep: uncertainty methods (comma-separated: {', '.join(METHODS)})")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
     args = parser.parse_args(argv)
     if args.sweep:
@@ -1256,20 +1274,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                    if given]
         if ignored:
             parser.error(f"--sweep does not use {', '.join(ignored)}")
+    try:  # the report is written at the end: an unusable folder must fail now
+        check_output_dir(args.out, "--out")
+    except ValueError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
 
-    names = [n.strip() for n in args.policies.split(",") if n.strip()]
     try:
-        policies = build_policies(names, args.models)
+        policies = build_policies(args.policies, args.models)
     except ValueError as exc:
         parser.error(str(exc))
     if not policies:
         print("no policies to evaluate", file=sys.stderr)
         return 1
     if args.sweep:
-        hs = [float(h) for h in args.heading_stds.split(",") if h.strip()]
-        us = [u.strip() for u in args.uncertainties.split(",") if u.strip()]
-        res = sweep(policies, hs, us, n_episodes=args.episodes, out_dir=args.out,
-                    seed_start=args.seed_start, progress=args.progress)
+        res = sweep(policies, args.heading_stds, args.uncertainties, n_episodes=args.episodes,
+                    out_dir=args.out, seed_start=args.seed_start, progress=args.progress)
     else:
         reference = args.reference
         if reference is not None and reference not in policies:
