@@ -17,9 +17,14 @@ Examples::
     python train.py --eval-only --models agents/pretrained            # the shipped models
     python train.py --eval-only --run-dir runs/X                      # a run's models
 
-Ctrl-C during training saves ``<run>/<variant>/model.zip`` and ``state.json`` and exits
-with status 130; ``--resume`` continues from the most advanced save (model or checkpoint).
-Bad input exits with status 2 and a message, without touching an existing run.
+Ctrl-C (SIGINT) and SIGTERM (what ``timeout`` and job schedulers send) during training
+both save ``<run>/<variant>/model.zip`` and ``state.json``; the exit status is then 128 plus
+the signal number, as a shell reports a process killed by that signal: 130 after Ctrl-C,
+143 after SIGTERM. ``--resume`` continues from the most advanced save (model or
+checkpoint); a run with nothing saved to continue is refused.
+Bad input (including an unusable ``--run-dir`` or an ``--env`` value that contradicts the
+chosen variant, e.g. ``--variant naive --env observe_crossing=true``) exits with status 2
+and a one-line message, before any training and without touching an existing run.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import signal
 import subprocess
 import sys
@@ -36,11 +42,10 @@ from pathlib import Path
 
 import yaml
 
-from hrnav_env.cli import int_at_least
+from hrnav_env.cli import check_output_dir, int_at_least
 from hrnav_env.core import METHODS
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
 #: Crossing-uncertainty methods of ``--uncertainty``: every method of hrnav_env.core but
 #: the Monte Carlo reference (tens of times slower per env step).
 UNCERTAINTIES = tuple(m for m in METHODS if m != "monte_carlo")
@@ -67,6 +72,23 @@ _nonneg_int = int_at_least(0)
 _pos_int = int_at_least(1)
 
 
+class _EnvValueLoader(yaml.SafeLoader):
+    """YAML for ``--env`` values: only ``true``/``false`` (any case) are booleans.
+
+    PyYAML follows YAML 1.1, where ``yes``, ``no``, ``on`` and ``off`` are booleans too,
+    so ``observe_crossing=no`` would silently mean False; they stay strings here, and the
+    env config rejects a string where it wants a bool (naming the field).
+    """
+
+
+_EnvValueLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_EnvValueLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:[Tt][Rr][Uu][Ee]|[Ff][Aa][Ll][Ss][Ee])$"),
+    list("tTfF"))
+
+
 def _env_override(text: str) -> tuple[str, object]:
     if "=" not in text:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE; got {text!r}")
@@ -75,7 +97,7 @@ def _env_override(text: str) -> tuple[str, object]:
     if not key:
         raise argparse.ArgumentTypeError(f"empty key in {text!r}")
     try:
-        parsed = yaml.safe_load(value) if value.strip() else ""
+        parsed = yaml.load(value, Loader=_EnvValueLoader) if value.strip() else ""
     except yaml.YAMLError as exc:
         raise argparse.ArgumentTypeError(f"cannot parse the value of {text!r}: {exc}") from None
     if isinstance(parsed, list):  # YAML flow sequences -> tuples (e.g. speed_range=[1, 1.5])
@@ -89,8 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train PPO variants on HRCrossing-v0 and evaluate them next to the "
                     "rule-based baselines (report in the run folder).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Exit status: 0 ok, 2 bad input or unusable checkpoint, 130 interrupted "
-               "(models saved; continue with --resume).")
+        epilog="Exit status: 0 ok, 2 bad input or unusable checkpoint, 130 interrupted by "
+               "Ctrl-C, 143 stopped by SIGTERM (in both cases the models are saved; continue "
+               "with --resume).")
     p.add_argument("--variant", action="append", metavar="NAME",
                    help="naive, risk_aware, lagrangian or all; repeatable or comma list "
                         f"(default: {','.join(DEFAULT_VARIANTS)}; on --resume: the run's)")
@@ -203,6 +226,43 @@ def read_run_config(run_dir: Path) -> dict:
     return read_json_record(path, "run config", "ppo")
 
 
+def _leaves(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def variant_env_kwargs(variant: str, own: dict, overrides: dict) -> dict:
+    """The env options a variant trains on: its own (``env_kwargs`` of its config section)
+    with the ``--env``/``--uncertainty`` overrides on top.
+
+    The overrides may add options but not change one the variant sets to a non-default
+    value (the naive ``observe_crossing=False``): a "naive" model trained on the full
+    observation would be mislabelled, in the run and in its report. Fields are compared on
+    the resolved config, so every spelling of a field counts (``observe_crossing``,
+    ``observation.observe_crossing``, ``observation={...}``). Raises ValueError naming the
+    field, or TrainingError for an option the env rejects.
+    """
+    from agents.ppo import check_env_kwargs
+
+    merged = {**own, **overrides}
+    if own and overrides:
+        default = _leaves(check_env_kwargs({}))
+        mine = _leaves(check_env_kwargs(own))
+        result = _leaves(check_env_kwargs(merged))
+        for field, value in mine.items():
+            if value != default[field] and result[field] != value:
+                raise ValueError(
+                    f"the {variant!r} variant trains with {field}={value!r}; the --env / "
+                    f"--uncertainty overrides would change it to {result[field]!r}. Drop that "
+                    "override, or choose a variant that does not set the field")
+    return merged
+
+
 def env_overrides(args) -> dict:
     out = {}
     if args.uncertainty is not None:
@@ -283,28 +343,54 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume and args.run_dir is None:
         parser.error("--resume needs --run-dir (the run to continue)")
 
-    from agents.ppo import TrainingError, TrainingInterrupted
+    from agents.ppo import STOP_SIGNALS, TrainingError, TrainingInterrupted
 
-    # Ctrl-C (SIGINT) must raise KeyboardInterrupt so that training saves, even when a
-    # shell started us in the background with SIGINT ignored
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    received: list[int] = []
+
+    def stop(signum, frame):
+        # the Ctrl-C path for every stop signal: KeyboardInterrupt makes train_variant save
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    # installed explicitly, so that training saves even when a shell started us in the
+    # background with SIGINT ignored, and on SIGTERM, whose default kills without a save
+    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
     try:
         if args.eval_only:
             return eval_only(args, variants)
         return train_and_evaluate(args, variants, argv)
     except TrainingInterrupted as exc:
+        _ignore_stop_signals()
         print(f"\n{exc}", file=sys.stderr, flush=True)
         run_dir = args.run_dir_resolved
         print(f"interrupted: continue with  python train.py --resume --run-dir {run_dir}",
               file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
+        return _stopped_status(received)
     except (TrainingError, ValueError) as exc:
         return error(str(exc))
     except KeyboardInterrupt:
+        _ignore_stop_signals()
         print("\ninterrupted (the models trained so far are saved; evaluate them with "
               f"python train.py --eval-only --run-dir {getattr(args, 'run_dir_resolved', '?')})",
               file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
+        return _stopped_status(received)
+    finally:  # main() may run inside a longer-lived process (a notebook, a test)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _ignore_stop_signals() -> None:
+    """Stopping already: a second Ctrl-C or SIGTERM must not break the final messages."""
+    from agents.ppo import STOP_SIGNALS
+
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def _stopped_status(received: list[int]) -> int:
+    """``128 + signal`` (130 Ctrl-C, 143 SIGTERM), the status a shell shows for a process
+    that signal stopped; the first signal counts."""
+    return 128 + int(received[0] if received else signal.SIGINT)
 
 
 def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
@@ -312,6 +398,7 @@ def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
         check_env_kwargs,
         check_resumable,
         check_seed,
+        has_save,
         load_config,
         measure_env_speed,
         train_variant,
@@ -324,6 +411,7 @@ def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
     if args.resume:
         if not run_dir.is_dir():
             return error(f"--resume: no run folder {run_dir}")
+        check_output_dir(run_dir, "--run-dir")
         config = read_run_config(run_dir)
         if overrides and overrides != config.get("env_overrides", {}):
             return error(f"--resume cannot change the env options (the run used "
@@ -339,11 +427,12 @@ def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
             for v in variants:
                 if v not in ppo_cfg:
                     ppo_cfg[v] = base[v]
-                    ppo_cfg[v]["env_kwargs"] = {**(base[v]["env_kwargs"] or {}),
-                                                **config.get("env_overrides", {})}
+                    ppo_cfg[v]["env_kwargs"] = variant_env_kwargs(
+                        v, base[v]["env_kwargs"] or {}, config.get("env_overrides", {}))
         targets = dict(config.get("timesteps", {}))
         evaluation = config.get("evaluation", {})
     else:
+        check_output_dir(run_dir, "--run-dir" if args.run_dir is not None else "run folder")
         if run_dir.exists() and any(run_dir.iterdir()):
             return error(f"run folder {run_dir} already holds files (another run?); use "
                          "--resume to continue it, or choose another --run-dir")
@@ -352,7 +441,8 @@ def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
         base = load_config(args.config)
         ppo_cfg = {v: base[v] for v in variants}
         for v in variants:
-            ppo_cfg[v]["env_kwargs"] = {**(ppo_cfg[v]["env_kwargs"] or {}), **overrides}
+            ppo_cfg[v]["env_kwargs"] = variant_env_kwargs(v, ppo_cfg[v]["env_kwargs"] or {},
+                                                          overrides)
         targets = {}
         evaluation = base.get("evaluation", {})
         config = {"env_overrides": overrides, "history": []}
@@ -368,6 +458,13 @@ def train_and_evaluate(args, variants: list[str] | None, argv) -> int:
     if args.resume:
         for v in variants:  # a corrupt or incompatible save fails here, before any write
             check_resumable(v, ppo_cfg[v], run_dir)
+        # a run stopped before its first save (killed, or SIGTERM before this was caught)
+        # would otherwise silently start again from zero under the old run's name
+        run_variants = list(config.get("variants", []))
+        if not any(has_save(run_dir / v) for v in {*run_variants, *variants}):
+            return error(f"--resume: nothing to resume in {run_dir}: no variant of the run "
+                         f"({', '.join(run_variants or variants)}) saved a model or checkpoint; "
+                         "start a new run with another --run-dir")
     n_eval = args.eval_episodes if args.eval_episodes is not None else int(
         evaluation.get("n_episodes", 500))
 
@@ -500,7 +597,8 @@ def eval_only(args, variants: list[str] | None) -> int:
             return error(f"--models: no folder {models_dir}")
         paths = {v: models_dir / f"{v}.zip" for v in variants}
         base = load_config(args.config)
-        env_kwargs = {v: {**(base[v]["env_kwargs"] or {}), **overrides} for v in variants}
+        env_kwargs = {v: variant_env_kwargs(v, base[v]["env_kwargs"] or {}, overrides)
+                      for v in variants}
         evaluation = base.get("evaluation", {})
         if args.run_dir is not None:
             run_dir = args.run_dir.resolve()
@@ -524,6 +622,7 @@ def eval_only(args, variants: list[str] | None) -> int:
                 log(f"note: the {v} model stopped at {st['num_timesteps']} of "
                     f"{st['target_timesteps']} timesteps (interrupted run)")
     args.run_dir_resolved = run_dir
+    check_output_dir(run_dir, "--run-dir" if args.run_dir is not None else "run folder")
     for v in variants:
         check_env_kwargs(env_kwargs[v])
     n_eval = args.eval_episodes if args.eval_episodes is not None else int(

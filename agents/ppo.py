@@ -11,7 +11,7 @@ Three variants, their hyperparameters in ``agents/configs/ppo.yaml``:
 
 Layout of a run folder ``run_dir`` (one subfolder per variant)::
 
-    run_dir/<variant>/model.zip          final model (or the one saved on Ctrl-C)
+    run_dir/<variant>/model.zip          final model (or the one saved on Ctrl-C/SIGTERM)
     run_dir/<variant>/state.json         timesteps done, target, completed, lambda, timing
     run_dir/<variant>/checkpoints/       ppo_<n>_steps.zip (+ .json with the state)
     run_dir/<variant>/session<k>.monitor.csv  VecMonitor episode log of session k
@@ -80,6 +80,9 @@ _PPO_KEYS = {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae
              "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
              "max_grad_norm", "use_sde", "sde_sample_freq", "target_kl", "stats_window_size"}
 _VEC_ENVS = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+#: Signals that stop a training run after a save (the caller makes them raise
+#: KeyboardInterrupt); ignored while that save is written.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class TrainingError(Exception):
@@ -87,7 +90,8 @@ class TrainingError(Exception):
 
 
 class TrainingInterrupted(Exception):
-    """Training stopped by Ctrl-C after saving; ``state`` is the saved state dict."""
+    """Training stopped by a ``KeyboardInterrupt`` (Ctrl-C; ``train.py`` turns SIGTERM into
+    one too) after saving; ``state`` is the saved state dict."""
 
     def __init__(self, message: str, state: dict):
         super().__init__(message)
@@ -182,14 +186,17 @@ def make_env_fn(env_kwargs: dict | None = None, cost_lambda: float | None = None
     """A thunk building one training env: ``gym.make(env_id, **env_kwargs)``, wrapped in
     ``CostPenaltyReward(lam=cost_lambda)`` unless ``cost_lambda`` is None.
 
-    ``ignore_sigint`` (for ``SubprocVecEnv`` workers) makes the worker ignore Ctrl-C, so
-    that the main process can still talk to it while it saves the model.
+    ``ignore_sigint`` (for ``SubprocVecEnv`` workers) makes the worker ignore Ctrl-C and
+    SIGTERM (:data:`STOP_SIGNALS`; a terminal or a scheduler sends them to the whole process
+    group), so that the main process can still talk to it while it saves the model; the
+    worker ends when the main process closes the envs or its pipe.
     """
     kwargs = dict(env_kwargs or {})
 
     def _init() -> gym.Env:
         if ignore_sigint:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            for signum in STOP_SIGNALS:
+                signal.signal(signum, signal.SIG_IGN)
         env = gym.make(env_id, **kwargs)
         if cost_lambda is not None:
             env = CostPenaltyReward(env, lam=cost_lambda)
@@ -350,6 +357,11 @@ def _checkpoints(variant_dir: Path) -> list[tuple[int, Path]]:
     return sorted(out)
 
 
+def has_save(variant_dir: Path | str) -> bool:
+    """Whether a variant folder holds a model or a checkpoint (something to resume)."""
+    return (Path(variant_dir) / "model.zip").exists() or bool(_checkpoints(variant_dir))
+
+
 def resume_point(variant_dir: Path) -> tuple[Path, dict] | None:
     """The most advanced saved model of a variant and its state, or None if there is none.
 
@@ -463,8 +475,9 @@ def train_variant(
         :data:`MAX_TRAIN_SEED`.
     resume : bool
         Continue from the most advanced saved model of the variant (``model.zip`` or a
-        checkpoint); a variant with nothing saved starts fresh. Without ``resume`` the
-        variant folder must not hold a model already.
+        checkpoint); a variant with nothing saved starts fresh, with a note to ``log``
+        (``train.py`` refuses a resume when no variant of the run has a save). Without
+        ``resume`` the variant folder must not hold a model already.
     progress, tensorboard : bool
         SB3's progress bar (needs tqdm and rich) and TensorBoard logging into
         ``run_dir/tb`` (needs tensorboard); each is silently off when not installed.
@@ -481,7 +494,8 @@ def train_variant(
         Bad arguments, a run folder that already holds this variant (without ``resume``),
         or a corrupt/incompatible checkpoint.
     TrainingInterrupted
-        On Ctrl-C, after saving ``model.zip`` and ``state.json`` (``completed=False``).
+        On KeyboardInterrupt (Ctrl-C; SIGTERM under ``train.py``), after saving
+        ``model.zip`` and ``state.json`` (``completed=False``).
     """
     if variant not in VARIANTS:
         raise TrainingError(f"unknown variant {variant!r}; choose from {list(VARIANTS)}")
@@ -510,7 +524,9 @@ def train_variant(
         point = resume_point(vdir)
         if point is not None:
             start_path, prev_state = point
-    elif (vdir / "model.zip").exists() or _checkpoints(vdir):
+        else:
+            log(f"[{variant}] nothing saved in {vdir} yet: training it from 0 timesteps")
+    elif has_save(vdir):
         raise TrainingError(f"{vdir} already holds a trained {variant!r} model; use --resume "
                             "to continue it or choose another run folder")
     vdir.mkdir(parents=True, exist_ok=True)
@@ -608,7 +624,7 @@ def train_variant(
                     reset_num_timesteps=start_path is None, tb_log_name=variant,
                     progress_bar=False)
     except KeyboardInterrupt:
-        with _sigint_ignored():
+        with _stop_signals_ignored():
             _close_progress(callbacks)
             model.save(vdir / "model.zip")
             st = state(False)
@@ -634,17 +650,19 @@ def train_variant(
 
 
 @contextlib.contextmanager
-def _sigint_ignored():
-    """Ignore further Ctrl-C while the interrupted model is being saved."""
+def _stop_signals_ignored():
+    """Ignore further Ctrl-C or SIGTERM while the interrupted model is being saved (a
+    second signal would otherwise leave a half-written model.zip)."""
     try:
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        old = {signum: signal.signal(signum, signal.SIG_IGN) for signum in STOP_SIGNALS}
     except ValueError:  # not the main thread
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
 
 
 def _close_progress(callbacks) -> None:
@@ -678,6 +696,7 @@ def measure_env_speed(env_kwargs: dict | None = None, n_steps: int = 3000,
 __all__ = [
     "DEFAULT_CONFIG",
     "MAX_TRAIN_SEED",
+    "STOP_SIGNALS",
     "TRAIN_ENV_ID",
     "VARIANTS",
     "TimedVecEnv",
@@ -687,6 +706,7 @@ __all__ = [
     "check_env_kwargs",
     "check_resumable",
     "check_seed",
+    "has_save",
     "load_config",
     "load_model",
     "make_env_fn",

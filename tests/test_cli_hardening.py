@@ -215,17 +215,20 @@ def test_env_override_reads_only_true_false_as_booleans(text, value):
     assert parsed == value and type(parsed) is type(value)
 
 
-def test_non_bool_observation_flag_is_refused_before_the_run_folder(tmp_path):
+@pytest.mark.parametrize("variant", ["naive", "risk_aware"])
+def test_non_bool_observation_flag_is_refused_before_the_run_folder(tmp_path, variant):
     from hrnav_env import HRCrossingConfig
 
-    try:
-        HRCrossingConfig.from_kwargs(None, observe_crossing="maybe")
-    except ValueError:
-        pass
-    else:
-        pytest.skip("the env config does not yet reject non-bool flags (issue 12, defect 1)")
+    if variant == "risk_aware":  # no variant rule applies: the env config must refuse it
+        try:
+            HRCrossingConfig.from_kwargs(None, observe_crossing="maybe")
+        except ValueError:
+            pass
+        else:
+            pytest.skip("the env config does not yet reject non-bool flags (issue 12, "
+                        "defect 1, another branch)")
     run_dir = tmp_path / "run"
-    res = run_train("--variant", "naive", "--env", "observe_crossing=maybe", "--run-dir",
+    res = run_train("--variant", variant, "--env", "observe_crossing=maybe", "--run-dir",
                     run_dir, "--no-progress")
     assert res.returncode == 2, res.stdout + res.stderr
     assert "observe_crossing" in res.stderr
