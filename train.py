@@ -49,6 +49,9 @@ EXIT_BAD_INPUT = 2
 #: Crossing-uncertainty methods of ``--uncertainty``: every method of hrnav_env.core but
 #: the Monte Carlo reference (tens of times slower per env step).
 UNCERTAINTIES = tuple(m for m in METHODS if m != "monte_carlo")
+#: Upper end of --torch-threads: far above any core count here, and torch itself fails
+#: (deep in training, after the run folder is written) from 2**31 on.
+MAX_TORCH_THREADS = 1024
 DEFAULT_VARIANTS = ("naive", "risk_aware")
 ALL_VARIANTS = ("naive", "risk_aware", "lagrangian")
 REPO = Path(__file__).resolve().parent
@@ -145,8 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation episodes per policy (default 500; 0 skips evaluation)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
-    p.add_argument("--torch-threads", type=_pos_int, default=1,
-                   help="torch.set_num_threads (default 1)")
+    p.add_argument("--torch-threads", type=int_at_least(1, MAX_TORCH_THREADS), default=1,
+                   help=f"torch.set_num_threads, 1-{MAX_TORCH_THREADS} (default 1)")
     return p
 
 

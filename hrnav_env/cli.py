@@ -14,16 +14,18 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 
-def int_at_least(lo: int):
-    """argparse ``type=``: an integer ``>= lo``, with a message naming what is allowed."""
+def int_at_least(lo: int, hi: int | None = None):
+    """argparse ``type=``: an integer ``>= lo`` (and ``<= hi`` if given), with a message
+    naming what is allowed."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be >= {lo}; got {v}")
+        if v < lo or (hi is not None and v > hi):
+            allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be {allowed}; got {v}")
         return v
 
     return parse

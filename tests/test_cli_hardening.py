@@ -349,3 +349,19 @@ def test_resume_with_nothing_saved_is_refused(sigterm_run, tmp_path):
     assert "nothing to resume" in res.stderr and "naive" in res.stderr
     assert "training started" not in res.stdout
     assert sorted(p.relative_to(run_dir) for p in run_dir.rglob("*")) == before
+
+
+# --------------------------------------------------------------------------------------
+# other numeric options: a range, checked by argparse
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("value", ["0", "2147483648", "many"])
+def test_torch_threads_out_of_range_is_refused_by_argparse(value, capsys):
+    train = load_train()
+    with pytest.raises(SystemExit) as exc:
+        train.build_parser().parse_args(["--torch-threads", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--torch-threads" in err
+    assert (f"[1, {train.MAX_TORCH_THREADS}]" if value != "many" else "integer") in err
