@@ -629,8 +629,7 @@ def train_variant(
             model.save(vdir / "model.zip")
             st = state(False)
             _write_json(vdir / "state.json", st)
-            with contextlib.suppress(Exception):
-                env.close()
+            close_after_interrupt(env)
         raise TrainingInterrupted(
             f"[{variant}] interrupted at {st['num_timesteps']} of {target} timesteps; saved "
             f"{vdir / 'model.zip'} and {vdir / 'state.json'}", st) from None
@@ -663,6 +662,38 @@ def _stop_signals_ignored():
     finally:
         for signum, handler in old.items():
             signal.signal(signum, handler)
+
+
+def close_after_interrupt(env: VecEnv, timeout: float = 10.0) -> None:
+    """Close training envs after a KeyboardInterrupt without waiting for replies that will
+    never come.
+
+    The interrupt can land inside ``SubprocVecEnv.step_wait`` after some workers' replies
+    were read; ``SubprocVecEnv.close`` would then wait for one more reply from every
+    worker and hang for good (the workers ignore the stop signals, so nothing ends them).
+    Here the pending replies are dropped, each worker is told to close, and one still
+    alive after ``timeout`` seconds is killed. Other VecEnvs are closed as usual.
+    """
+    sub = env
+    while sub is not None and not isinstance(sub, SubprocVecEnv):
+        sub = getattr(sub, "venv", None)
+    if sub is not None and not sub.closed:
+        for remote in sub.remotes:
+            with contextlib.suppress(Exception):  # a worker that is gone already
+                remote.send(("close", None))
+        deadline = time.monotonic() + timeout
+        for process in sub.processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
+        for remote in sub.remotes:
+            with contextlib.suppress(Exception):
+                remote.close()
+        sub.waiting = False
+        sub.closed = True  # the wrappers' close below then only closes their own files
+    with contextlib.suppress(Exception):
+        env.close()
 
 
 def _close_progress(callbacks) -> None:
@@ -706,6 +737,7 @@ __all__ = [
     "check_env_kwargs",
     "check_resumable",
     "check_seed",
+    "close_after_interrupt",
     "has_save",
     "load_config",
     "load_model",

@@ -365,3 +365,29 @@ def test_torch_threads_out_of_range_is_refused_by_argparse(value, capsys):
     err = capsys.readouterr().err
     assert "--torch-threads" in err
     assert (f"[1, {train.MAX_TORCH_THREADS}]" if value != "many" else "integer") in err
+
+
+def test_subprocess_envs_close_after_an_interrupt_between_replies():
+    """An interrupt inside SubprocVecEnv.step_wait after the first worker's reply was read
+    must not leave the save path waiting forever for a second reply from that worker."""
+    import numpy as np
+
+    from agents.ppo import build_vec_env, close_after_interrupt, find_timed
+
+    env = build_vec_env({"vec_env": "subproc", "env_kwargs": {}}, n_envs=2, seed=0)
+    sub = find_timed(env).venv
+    processes = list(sub.processes)
+    try:
+        env.reset()
+        sub.step_async(np.zeros((2, 2), dtype=np.float32))
+        sub.remotes[0].recv()  # as if KeyboardInterrupt hit before remotes[1].recv()
+        closer = threading.Thread(target=close_after_interrupt, args=(env, 10.0),
+                                  daemon=True)
+        closer.start()
+        closer.join(60)
+        assert not closer.is_alive(), "closing the envs hung"
+        assert not any(p.is_alive() for p in processes)
+    finally:
+        for p in processes:
+            if p.is_alive():
+                p.kill()
