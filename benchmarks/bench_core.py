@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _timing import median_time
 
+from hrnav_env.cli import check_output_dir
 from hrnav_env.core import (
     METHODS,
     crossing_point,
@@ -67,6 +68,11 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small sizes, few repeats")
     parser.add_argument("--json", type=Path, help="also write the results here")
     args = parser.parse_args(argv)
+    if args.json:
+        try:  # before the benchmark runs, not after
+            check_output_dir(args.json.parent, "--json")
+        except ValueError as exc:
+            parser.error(str(exc))
     sizes = [1, 100] if args.quick else [1, 100, 10_000, 1_000_000]
     repeats = 3 if args.quick else 7
     methods = list(METHODS)

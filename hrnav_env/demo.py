@@ -27,10 +27,13 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     for n_in, pos_std in ((2, 0.0), (6, args.position_std)):
-        cov = input_cov(args.heading_std, pos_std)
         for method in METHODS:
             t0 = time.perf_counter()
-            est = estimate_crossing(PAPER_INPUT, cov, method)
+            try:
+                est = estimate_crossing(PAPER_INPUT, input_cov(args.heading_std, pos_std),
+                                        method)
+            except ValueError as exc:  # bad --heading-std / --position-std: exit 2
+                parser.error(str(exc))
             dt = time.perf_counter() - t0
             print(f"{n_in:>6}  {method:<20} {est.mean[0]:7.3f} {est.mean[1]:7.3f} "
                   f"{est.std[0]:7.3f} {est.std[1]:7.3f} {float(est.rho):6.3f} "

@@ -377,3 +377,19 @@ def test_wrappers_accept_numpy_scalars():
     pen = CostPenaltyReward(HRCrossingEnv(), lam=np.float64(2.0))
     pen.lam = np.int64(3)
     assert pen.lam == 3.0 and type(pen.lam) is float
+
+
+@pytest.mark.parametrize("uncertainty, params, field", [
+    ("sigma_point", {"alpha": 1e-9}, "alpha"),
+    ("fuzzy_sigma_point", {"alpha": 1e-9}, "alpha"),
+    ("fuzzy_sigma_point", {"beta": -1e6}, "beta"),
+    ("fuzzy_linearization", {"sector_deg": 7}, "sector_deg"),
+    ("fuzzy_linearization", {"membership": ["gaussian"]}, "membership"),
+    ("linearization", {"parallel_tol": 1e-20}, "parallel_tol"),
+    ("monte_carlo", {"n_samples": 10**9}, "n_samples"),
+    ("monte_carlo", {"robust": "no"}, "robust"),
+])
+def test_method_params_are_checked_when_the_env_is_built(uncertainty, params, field):
+    # before: the fuzzy and Monte-Carlo parameters failed only on the first step
+    with pytest.raises(ValueError, match=rf"estimator\.method_params.*{field}"):
+        gym.make("HRCrossing-v0", uncertainty=uncertainty, method_params=params)

@@ -22,9 +22,12 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from .._validate import check_flag, check_real, show
-from ..core._checks import check_open_unit
+from .._validate import check_flag, check_integer, check_real, show
 from ..core.estimate import METHOD_PARAMS, METHODS
+from ..core.fuzzy import get_model as fuzzy_model
+from ..core.geometry import MIN_PARALLEL_TOL
+from ..core.monte_carlo import MAX_SAMPLES as MC_MAX_SAMPLES
+from ..core.sigma_points import point_weights
 from ..safety.risk import RiskConfig
 from ..world.config import (
     PedestrianConfig,
@@ -95,10 +98,7 @@ class EstimatorConfig:
                 f"uncertainty={self.uncertainty!r}; allowed: "
                 f"{sorted(METHOD_PARAMS[self.uncertainty])}"
             )
-        if "parallel_tol" in self.method_params:
-            # the env's fast paths read it directly, so it is checked here, once
-            check_open_unit(self.method_params["parallel_tol"],
-                            "estimator.method_params['parallel_tol']")
+        self._check_method_params()
         if not isinstance(self.tracker, str) or self.tracker not in TRACKERS:
             raise ValueError(f"estimator.tracker must be one of {TRACKERS}; got "
                              f"{show(self.tracker)}")
@@ -106,6 +106,28 @@ class EstimatorConfig:
                            ("tracker_speed_rate_std", "m/s/sqrt(s)"), ("min_speed", "m/s")):
             check_real(getattr(self, name), f"estimator.{name}", 0.0, 10.0, lo_open=True,
                        unit=unit)
+
+    def _check_method_params(self) -> None:
+        """The method's parameters by the core's own rules, here at construction: the env's
+        fast paths read them unchecked, and the fuzzy model is built on the first step."""
+        p = self.method_params
+        try:
+            if "parallel_tol" in p:
+                check_real(p["parallel_tol"], "parallel_tol", MIN_PARALLEL_TOL, 1.0,
+                           hi_open=True)
+            if self.uncertainty in ("sigma_point", "fuzzy_sigma_point"):
+                sp = {k: p[k] for k in ("kind", "alpha", "beta", "kappa") if k in p}
+                for n in range(1, 7):  # the env uses 1 to 6 uncertain inputs
+                    point_weights(n, **sp)
+            if self.uncertainty.startswith("fuzzy"):
+                fuzzy_model(**{k: p[k] for k in ("sector_deg", "membership") if k in p})
+            if self.uncertainty == "monte_carlo":
+                if "n_samples" in p:
+                    check_integer(p["n_samples"], "n_samples", 2, MC_MAX_SAMPLES)
+                if "robust" in p:
+                    check_flag(p["robust"], "robust")
+        except ValueError as exc:
+            raise ValueError(f"estimator.method_params: {exc}") from None
 
 
 @dataclass(frozen=True)

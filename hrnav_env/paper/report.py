@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hrnav_env.cli import int_at_least
+from hrnav_env.cli import check_output_dir, int_at_least
 
 from . import reference as ref
 from .scenario import DEFAULT_HEADING_MODE, HEADING_MODES, MovingScenario
@@ -944,6 +944,7 @@ def main(argv: list[str] | None = None) -> int:
         config = ReproductionConfig(seed=args.seed, samples=args.samples,
                                     heading_mode=args.heading_mode,
                                     width_fraction=args.width_fraction)
+        check_output_dir(args.out, "--out")
         args.out.mkdir(parents=True, exist_ok=True)
         rep = build_report(config, args.out, figures=not args.no_figures)
     except (ValueError, ImportError) as exc:
