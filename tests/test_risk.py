@@ -15,6 +15,7 @@ from hrnav_env.safety import (
     arrival_risk,
     conflict_event,
     conflict_probability,
+    passing_risk,
     robot_arrival,
 )
 
@@ -245,3 +246,50 @@ def test_safety_gymnasium_and_cost_penalty_wrappers():
         assert r == pytest.approx(info["task_reward"] - 5.0 * info["cost"])
     with pytest.raises(ValueError, match="lam"):
         pen.lam = -1.0
+
+
+def _passing(phi_h, x_h, y_h, v_h, cov=((0.01, 0.0), (0.0, 0.01)), var_phi_h=0.0, v_r=1.0,
+             cfg=CFG, sigma_walk=0.0):
+    # robot at the origin heading +x
+    return passing_risk(0.0, 0.0, 0.0, 0.0, 0.0, phi_h, x_h, y_h, cov, var_phi_h, v_r, v_h,
+                        RADII, sigma_walk, 1.0, cfg)
+
+
+def test_head_on_and_parallel_lanes():
+    head_on = _passing(math.pi, 6.0, 0.0, 1.2)
+    assert head_on.risk > 0.99 and head_on.passing
+    assert head_on.t_robot == pytest.approx(6.0 / 2.2)
+    assert _passing(math.pi, 6.0, 2.5, 1.2).risk < 1e-3  # opposite lanes 2.5 m apart
+    # walking away ahead, slower than the robot: it is caught up with
+    assert _passing(0.0, 3.0, 0.0, 0.5).risk > 0.99
+    assert _passing(0.0, 3.0, 0.0, 1.5).risk == 0.0  # faster than the robot: never reached
+    assert _passing(math.pi, -3.0, 0.0, 1.2).risk == 0.0  # behind and moving apart
+
+
+def test_standing_pedestrian_matches_monte_carlo_of_its_position():
+    # oracle: sample the standing body's position, drive the robot straight along +x: a
+    # conflict when the body is within d of the path
+    rng = np.random.default_rng(5)
+    cov = np.array([[0.04, 0.01], [0.01, 0.09]])
+    pts = rng.multivariate_normal([4.0, 0.5], cov, size=400_000)
+    d = RADII + CFG.margin
+    mc = np.mean(np.abs(pts[:, 1]) < d)
+    res = _passing(0.3, 4.0, 0.5, 0.0, cov=cov.tolist(), cfg=RiskConfig(sigma_floor=1e-3))
+    assert res.passing and res.risk == pytest.approx(mc, abs=0.005)
+    assert _passing(0.0, 4.0, 3.0, 0.0).risk < 1e-6  # well to the side
+
+
+def test_env_gives_a_head_on_course_a_high_risk():
+    env = gym.make("HRCrossing-v0", scenario="head_on")
+    peaks = []
+    for seed in range(10):
+        obs, info = env.reset(seed=seed)
+        peak = 0.0
+        for _ in range(15):
+            obs, _, term, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+            peak = max(peak, info["cost"])
+            if term:
+                break
+        peaks.append(peak)
+    # before: parallel paths had no risk at all, on a collision course
+    assert np.median(peaks) > 0.8, peaks

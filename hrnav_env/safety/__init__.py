@@ -6,8 +6,8 @@ from .risk import (
     arrival_risk,
     conflict_event,
     conflict_probability,
+    passing_risk,
     robot_arrival,
-    standing_risk,
 )
 
 
@@ -26,4 +26,4 @@ def __getattr__(name):
 
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
            "SafetyShield", "arrival_risk", "conflict_event", "conflict_probability",
-           "robot_arrival", "standing_risk"]
+           "passing_risk", "robot_arrival"]

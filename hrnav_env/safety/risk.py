@@ -36,10 +36,11 @@ step), and ``var(v_H)`` the tracker's speed variance. The risk is
 
     risk = P(|dt| < w) = Phi((w - mu) / sigma) - Phi((-w - mu) / sigma)   in [0, 1].
 
-It is 0 when the paths are (nearly) parallel, when an agent has already cleared the
-crossing (``s < -d``), or when the earlier arrival is beyond ``horizon`` seconds. A
-pedestrian who stands has no path: :func:`standing_risk` scores the robot's path against
-its body instead. :func:`conflict_probability` is the last formula alone, so the
+It is 0 when an agent has already cleared the crossing (``s < -d``) or when the earlier
+arrival is beyond ``horizon`` seconds. Where there is no usable crossing -- a pedestrian
+who stands, or paths within ``parallel_sin`` of parallel (head-on, or walking along the
+robot's path) -- :func:`passing_risk` scores the closest approach of the two straight
+motions instead. :func:`conflict_probability` is the last formula alone, so the
 calibration study can score variants (a zero crossing covariance, the "mean only"
 baseline) from the same terms.
 
@@ -54,6 +55,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from .._validate import check_flag, check_real
+from ..perception.arrival import grown_heading_variances
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
@@ -76,9 +78,8 @@ class RiskConfig:
         No risk when the earlier agent arrives later than this [s], in (0, 1000].
         Default 10.
     parallel_sin : float
-        No risk when ``|sin(crossing angle)|`` is below this (paths nearly parallel: the
-        crossing is ill-defined; proximity is covered by the discomfort cost), in [0, 1).
-        Default 0.05.
+        Below this ``|sin(crossing angle)|`` the crossing is ill-defined (paths nearly
+        parallel) and :func:`passing_risk` takes over, in [0, 1). Default 0.05.
     robot_heading_rate : float
         Growth of the robot's heading variance per second of look-ahead [rad^2/s], in
         [0, 10]: how much the robot's own path may bend before the crossing (its
@@ -121,9 +122,9 @@ class ConflictRisk(NamedTuple):
     ``var_speed`` the crossing's and the pedestrian speed's parts of ``sigma^2`` (s^2);
     ``t_robot``/``t_human`` the arrival times (s) and ``v_arrival`` the robot's speed when
     it arrives (m/s). ``applies`` is False (and all terms 0) where the model gives no risk.
-    For a standing pedestrian (:func:`standing_risk`) ``standing`` is True and ``mu``,
-    ``sigma``, ``window`` are the lateral offset of the pedestrian from the robot's path,
-    its std and the clearance ``d`` (m), ``var_crossing`` its variance (m^2).
+    Where the paths have no usable crossing (:func:`passing_risk`: a standing pedestrian,
+    or parallel paths) ``passing`` is True and ``mu``, ``sigma``, ``window`` are the miss
+    distance, its std and the clearance ``d`` (m), ``var_crossing`` its variance (m^2).
     """
 
     risk: float
@@ -136,7 +137,7 @@ class ConflictRisk(NamedTuple):
     t_human: float
     v_arrival: float
     applies: bool
-    standing: bool = False
+    passing: bool = False
 
 
 NO_RISK = ConflictRisk(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
@@ -218,39 +219,59 @@ def arrival_risk(
                         t_r, t_h, vr, True)
 
 
-def standing_risk(
+def passing_risk(
     phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
-    var_pos_robot: float, x_human: float, y_human: float, cov_pos_human,
-    v0_robot: float, v_cmd: float, radius_sum: float, accel: float, cfg: RiskConfig,
+    var_pos_robot: float, phi_human: float, x_human: float, y_human: float, cov_pos_human,
+    var_phi_human: float, v_cmd: float, v_human: float, radius_sum: float,
+    walk_sigma: float, walk_tau: float, cfg: RiskConfig,
 ) -> ConflictRisk:
-    """Probability that the robot, holding its command, passes within ``margin`` of a
-    pedestrian who stands (tracked speed below the walking threshold).
+    """Probability of a conflict where the paths have no usable crossing: the pedestrian
+    stands (``v_human = 0``), or walks (nearly) parallel to the robot -- head-on or
+    along its path.
 
-    A standing pedestrian has no path and so no crossing: the conflict is the robot's
-    straight path passing within ``d = r_R + r_H + margin`` of it. With ``s`` the
-    pedestrian's distance along the robot's heading and ``e`` its lateral offset,
-    ``e ~ N(e, n^T Sigma_H n + s^2 var(phi_R) + var(p_R) + (sigma_floor v)^2)`` (``n`` the
-    robot's left normal, ``Sigma_H`` the tracked position covariance ``cov_pos_human``
-    (2x2 nested sequence), the last term the risk's timing floor at the robot's speed),
-    and the risk is ``P(|e| < d)``; 0 once the pedestrian is more than ``d`` behind the
-    robot or the robot needs longer than ``horizon`` to come level with it.
+    Both keep their velocities (the robot at ``v_cmd`` along ``phi_robot``): the relative
+    position ``r`` (pedestrian minus robot) and velocity ``w`` give the time of closest
+    approach ``t* = -r.w / |w|^2`` and the miss distance ``e = (r x w) / |w|``, the offset
+    across the relative motion. The conflict is ``|e| < d = r_R + r_H + margin`` at some
+    ``t*`` in ``[0, horizon]``, or now if the bodies are already that close; with
+
+        e ~ N(e, n^T (Sigma_H + var(p_R) I) n + t*^2 (v_H^2 var(phi_H) + v_R^2 var(phi_R))
+                + (sigma_floor |w|)^2),
+
+    ``n`` the unit normal to ``w``, ``Sigma_H`` the pedestrian's position covariance
+    ``cov_pos_human`` (2x2 nested sequence) and ``var(phi_*)`` the present heading
+    variances grown over ``t*`` as for the crossing
+    (:func:`hrnav_env.perception.grown_heading_variances`, with the pedestrian's heading
+    process ``walk_sigma``, ``walk_tau``), the risk is
+    ``P(|e| < d)``. ``mu``, ``sigma`` and ``window`` of the result are ``e``, its std and
+    ``d`` (m); ``t_robot`` is ``t*``.
     """
-    c, s_ = math.cos(phi_robot), math.sin(phi_robot)
-    dx, dy = x_human - x_robot, y_human - y_robot
-    s = dx * c + dy * s_
     d = radius_sum + cfg.margin
-    if s < -d:
-        return NO_RISK
-    t, v = robot_arrival(s - d, v0_robot, v_cmd, accel, cfg.v_min)
-    if t > cfg.horizon:
-        return NO_RISK
-    e = -dx * s_ + dy * c
+    cr, sr = math.cos(phi_robot), math.sin(phi_robot)
+    rx, ry = x_human - x_robot, y_human - y_robot
+    vr = v_cmd if v_cmd > 0.0 else 0.0
+    wx = v_human * math.cos(phi_human) - vr * cr
+    wy = v_human * math.sin(phi_human) - vr * sr
+    w2 = wx * wx + wy * wy
+    dist = math.hypot(rx, ry)
+    if w2 < 1e-12:  # neither moves relative to the other: a conflict only if it is now
+        return NO_RISK if dist >= d else ConflictRisk(1.0, dist, 0.0, d, 0.0, 0.0, 0.0, 0.0,
+                                                     vr, True, True)
+    t_star = -(rx * wx + ry * wy) / w2
+    if t_star > cfg.horizon or (t_star < 0.0 and dist >= d):
+        return NO_RISK  # too far ahead, or moving apart and clear
+    t = t_star if t_star > 0.0 else 0.0
+    wn = math.sqrt(w2)
+    nx, ny = -wy / wn, wx / wn
+    e = rx * nx + ry * ny
     (sxx, sxy), (_, syy) = cov_pos_human
-    var = (s_ * s_ * sxx - 2.0 * s_ * c * sxy + c * c * syy + s * s * var_phi_robot
-           + var_pos_robot)
-    floor = cfg.sigma_floor * v
+    g_r, g_h = grown_heading_variances(t, var_phi_robot, var_phi_human, walk_sigma, walk_tau,
+                                       cfg.robot_heading_rate)
+    var = (nx * nx * sxx + 2.0 * nx * ny * sxy + ny * ny * syy + var_pos_robot
+           + t * t * (v_human * v_human * g_h + vr * vr * g_r))
+    floor = cfg.sigma_floor * wn
     sigma = math.sqrt((var if var > 0.0 else 0.0) + floor * floor)
-    return ConflictRisk(conflict_probability(e, sigma, d), e, sigma, d, var, 0.0, t, 0.0, v,
+    return ConflictRisk(conflict_probability(e, sigma, d), e, sigma, d, var, 0.0, t, 0.0, vr,
                         True, True)
 
 
