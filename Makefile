@@ -5,6 +5,8 @@
 #   make demo   - the paper's scenario by every estimation method (seconds)
 #   make paper  - regenerate the paper's Tables 1-3 and Figures 8-14 into docs/paper
 #                 (report.md beside the paper's numbers; about a minute)
+#   make calibration - the calibration study of the risk cost into docs/calibration
+#                 (300 held-out episodes per condition; about 7 minutes on 2 cores)
 #   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
 # The CPU build of torch is installed before anything else so that the `train`
@@ -17,7 +19,7 @@ PIP_TORCH_ARGS ?=
 BIN         := $(VENV)/bin
 STAMP       := $(VENV)/.hrnav-installed
 
-.PHONY: run demo paper eval test lint bench clean
+.PHONY: run demo paper calibration eval test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +37,9 @@ demo: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/python -m hrnav_env.paper --out docs/paper --json > /dev/null
 	@echo "wrote docs/paper/report.md"
+
+calibration: $(STAMP)
+	$(BIN)/python -m hrnav_env.calibration --episodes 300 --out docs/calibration --json --fit
 
 eval: $(STAMP)
 	$(BIN)/python -m agents.evaluate --models agents/pretrained --episodes 500 --out runs/eval

@@ -62,6 +62,8 @@ from typing import Any
 
 import numpy as np
 
+from hrnav_env.cli import jsonable
+
 from .baselines import BASELINES
 
 #: First evaluation seed: episode ``i`` uses ``EVAL_SEED_START + i``. Training and tuning
@@ -517,24 +519,6 @@ def markdown_table(summaries: dict[str, dict], paired: dict[str, dict] | None = 
     return "\n".join(lines)
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, (str, int, bool)) or x is None:
-        return x
-    return repr(x)
-
-
 def _unpack(spec) -> tuple[Any, dict, float | None]:
     if hasattr(spec, "predict"):
         return spec, {}, None
@@ -716,7 +700,7 @@ def write_report(evaluation: dict, out_dir: Path) -> dict:
     payload["episodes"] = {name: [r.to_dict() for r in res]
                            for name, res in evaluation["results"].items()}
     path = out_dir / "report.json"
-    path.write_text(json.dumps(_jsonable(payload), indent=1))
+    path.write_text(json.dumps(jsonable(payload), indent=1))
     files["report.json"] = path
 
     path = out_dir / "episodes.csv"
@@ -1093,7 +1077,7 @@ def sweep(
             "successes with bootstrap 95 % CIs.\n\n" + table + "\n\n![sweep](sweep.png)\n")
         files["sweep.md"] = p
         p = d / "sweep.json"
-        p.write_text(json.dumps(_jsonable({k: v for k, v in out.items() if k != "files"}),
+        p.write_text(json.dumps(jsonable({k: v for k, v in out.items() if k != "files"}),
                                 indent=1))
         files["sweep.json"] = p
         files["sweep.png"] = plot_sweep(out, d / "sweep.png")

@@ -18,7 +18,8 @@ what is allowed:
   rejected, NaN and inf too; finite values outside ``[-1, 1]`` are clipped (the usual
   practice for Gymnasium ``Box`` actions).
 
-Only ``math``, ``numbers`` and numpy are imported: the configs use this without pymunk.
+Only ``math``, ``numbers``, numpy and the core's validators are imported: the configs use
+this without pymunk.
 """
 
 from __future__ import annotations
@@ -28,17 +29,19 @@ import numbers
 
 import numpy as np
 
+# integers, flags and the shortened repr are the core's own rules, shared
+from .core._checks import check_bool as check_flag
+from .core._checks import check_int as check_integer
+from .core._checks import show
+
+__all__ = ["check_action", "check_flag", "check_integer", "check_real", "describe_range",
+           "show"]
+
 _INF = math.inf
 _BOOLS = (bool, np.bool_)
 # numpy's native float dtypes are singletons: an identity test is the cheapest check, and
 # anything else (other widths, byte orders) just takes the general path
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)
-
-
-def show(value, limit: int = 60) -> str:
-    """``repr(value)`` shortened to about ``limit`` characters (e.g. for ``10**400``)."""
-    r = repr(value)
-    return r if len(r) <= limit else f"{r[:limit - 20]}...({len(r)} characters)"
 
 
 def describe_range(lo: float, hi: float, lo_open: bool = False, hi_open: bool = False) -> str:
@@ -73,22 +76,6 @@ def check_real(value, name: str, lo: float = -_INF, hi: float = _INF, *,
         raise ValueError(f"{name} must be a finite real number{' ' + rng if rng else ''}"
                          f"{f' ({unit})' if unit else ''}; got {show(value)}")
     return v
-
-
-def check_integer(value, name: str, lo: int, hi: int | None = None) -> int:
-    """``value`` as an ``int`` with ``lo <= value <= hi`` (bools and floats rejected)."""
-    if (isinstance(value, _BOOLS) or not isinstance(value, numbers.Integral) or value < lo
-            or (hi is not None and value > hi)):
-        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise ValueError(f"{name} must be an integer {rng}; got {show(value)}")
-    return int(value)
-
-
-def check_flag(value, name: str) -> bool:
-    """``value`` as a ``bool``; only ``True``/``False`` (Python or numpy) are accepted."""
-    if not isinstance(value, _BOOLS):
-        raise ValueError(f"{name} must be True or False (a bool); got {show(value)}")
-    return bool(value)
 
 
 def check_action(action, name: str = "action") -> tuple[float, float]:

@@ -13,6 +13,8 @@ import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 
 def int_at_least(lo: int, hi: int | None = None):
     """argparse ``type=``: an integer ``>= lo`` (and ``<= hi`` if given), with a message
@@ -125,3 +127,21 @@ def check_output_dir(path: Path | str, option: str) -> Path:
             with contextlib.suppress(OSError):
                 d.rmdir()
     return p
+
+
+def jsonable(x):
+    """``x`` with numpy scalars and arrays as plain Python values, tuples as lists, dict keys
+    as strings and non-finite floats as ``None`` (strict JSON has no NaN or inf)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x

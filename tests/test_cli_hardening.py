@@ -130,7 +130,7 @@ def test_evaluate_refuses_an_unusable_out_before_any_episode(tmp_path, kind, swe
 
 @pytest.mark.parametrize("argv, words", [
     (["--heading-stds", "abc"], ["--heading-stds", "abc"]),
-    (["--heading-stds", "-0.1"], ["--heading-stds", ">= 0"]),
+    (["--heading-stds", "-0.1"], ["--heading-stds", "heading_std", "[0, "]),
     (["--heading-stds", "0.1,nan"], ["--heading-stds", "finite"]),
     (["--heading-stds", ","], ["--heading-stds", "at least one"]),
     (["--uncertainties", "julier"], ["--uncertainties", "julier", "sigma_point"]),

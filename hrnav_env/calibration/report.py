@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import int_at_least
+from ..cli import int_at_least, jsonable
 from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk
 from .metrics import summarize_crossing, summarize_probabilities
@@ -343,20 +343,6 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, (np.integer, np.bool_)):
-        return x.item()
-    return x
-
-
 def write_figures(res: dict, out: Path) -> list[Path]:
     from .plots import coverage_plot, reliability_diagram
 
@@ -418,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "report.md").write_text(to_markdown(res, fit), encoding="utf-8")
     if args.json:
         payload = {**res, "fit": fit}
-        (out / "report.json").write_text(json.dumps(_jsonable(payload), indent=1),
+        (out / "report.json").write_text(json.dumps(jsonable(payload), indent=1),
                                          encoding="utf-8")
     for t in res["targets"]:
         print(f"{'met ' if t['met'] else 'MISS'}  {t['name']}: {_f(t['value'])}")

@@ -60,8 +60,12 @@ class HRCrossingEnv(gym.Env):
     :class:`hrnav_env.envs.config.RewardConfig`.
 
     **Cost** ``info["cost"]`` is the collision risk in [0, 1] (the Safety-Gymnasium
-    convention); ``info["costs"]`` has ``risk``, ``collision`` (0/1, from pymunk's contact
-    handler) and ``discomfort`` (0/1: centre distance below ``discomfort_distance``).
+    convention): the probability, calibrated against the event of
+    :func:`hrnav_env.safety.risk.conflict_event`, that the bodies come within
+    ``risk.margin`` if the robot holds its command (:mod:`hrnav_env.safety.risk`; the
+    calibration study is ``python -m hrnav_env.calibration``). ``info["costs"]`` has
+    ``risk``, ``collision`` (0/1, from pymunk's contact handler) and ``discomfort`` (0/1:
+    centre distance below ``discomfort_distance``).
 
     **Episode end** ``terminated`` on reaching the goal (``info["is_success"]``) or on a
     collision; ``truncated`` by the time limit (``max_episode_steps`` steps of
