@@ -1,0 +1,37 @@
+"""The batched world: N envs x K pedestrians in one pymunk space (issue 10, layer 2).
+
+Split by role:
+
+* :mod:`.world` - :class:`BatchWorld`, the stepping loop and the bulk pymunk I/O;
+* :mod:`.state` - the named state arrays (robots ``(N,)``, pedestrians ``(N, K)``);
+* :mod:`.robots` - differential-drive kinematics;
+* :mod:`.pedestrians` - pluggable pedestrian models (:class:`PedestrianModel`);
+* :mod:`.contacts` - World's contact response from bulk arbiter reads;
+* :mod:`.layout` - tiling of the envs in the shared space (spacing and binade rules);
+* :mod:`.streams` - per-env random streams (layout matching ``World``'s);
+* :mod:`.crowd` - K-pedestrian episodes from the existing scenario sampler.
+
+Imports numpy and pymunk only, like the rest of :mod:`hrnav_env.world`.
+"""
+
+from .crowd import sample_crowd
+from .layout import MAX_ENVS, TileLayout, tile_pitch
+from .pedestrians import OUWalker, PedestrianModel, RobotAvoidingWalker, RobotView, make_model
+from .state import PedestrianState, RobotState
+from .world import MAX_PEDS, BatchWorld
+
+__all__ = [
+    "MAX_ENVS",
+    "MAX_PEDS",
+    "BatchWorld",
+    "OUWalker",
+    "PedestrianModel",
+    "PedestrianState",
+    "RobotAvoidingWalker",
+    "RobotState",
+    "RobotView",
+    "TileLayout",
+    "make_model",
+    "sample_crowd",
+    "tile_pitch",
+]
