@@ -16,6 +16,7 @@ SCRIPTS = {
     "bench_core.py": ("filterpy", "median/call"),
     "bench_env.py": (None, "step / CartPole"),
     "bench_world.py": (None, "World.step (ou_walker"),
+    "bench_batch_world.py": (None, "/ CartPoleVec"),
 }
 
 

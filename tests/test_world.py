@@ -48,7 +48,7 @@ def state(w):
 
 def test_world_imports_neither_gymnasium_nor_pygame():
     banned = {"gymnasium", "gym", "pygame"}
-    for path in WORLD_DIR.glob("*.py"):
+    for path in WORLD_DIR.rglob("*.py"):  # the batch/ subpackage too
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
