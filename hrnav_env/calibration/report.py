@@ -399,13 +399,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     fit = fit_robot_heading_rate(args.episodes, args.workers) if args.fit else None
     res = run_study(cfg)
-    if not args.no_figures:
-        write_figures(res, out)
-    (out / "report.md").write_text(to_markdown(res, fit), encoding="utf-8")
+    out.mkdir(parents=True, exist_ok=True)  # again: the run takes minutes
+    # the numbers first, so that a failing figure never loses the run
     if args.json:
         payload = {**res, "fit": fit}
         (out / "report.json").write_text(json.dumps(jsonable(payload), indent=1),
                                          encoding="utf-8")
+    (out / "report.md").write_text(to_markdown(res, fit), encoding="utf-8")
+    if not args.no_figures:
+        write_figures(res, out)
     for t in res["targets"]:
         print(f"{'met ' if t['met'] else 'MISS'}  {t['name']}: {_f(t['value'])}")
     print(f"wrote {out / 'report.md'} ({res['runtime_s']:.0f} s)")
