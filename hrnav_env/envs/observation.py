@@ -46,6 +46,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 BASE_NAMES = ("goal_dist", "goal_cos", "goal_sin", "v", "omega", "ped_x", "ped_y",
               "ped_vx", "ped_vy")
 CROSSING_NAMES = ("cross_x", "cross_y", "s_robot", "s_human", "t_robot", "t_human", "valid")
@@ -101,4 +103,41 @@ def crossing_features(
         sy = math.sqrt(qyy) if qyy > 0.0 else 0.0
         rho = qxy / (sx * sy) if sx > 0.0 and sy > 0.0 else 0.0
         out += [sx / (sx + std_scale), sy / (sy + std_scale), rho, risk]
+    return out
+
+
+def crossing_features_batch(
+    valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h, risk, rx, ry, c, s, inv_d: float,
+    inv_t: float, std_scale: float, with_cov: bool,
+) -> np.ndarray:
+    """:func:`crossing_features` for arrays of shape ``(...,)``: shape ``(..., 7)`` or
+    ``(..., 11)`` (``with_cov``), before clipping; the same numbers row by row."""
+    valid = np.asarray(valid, dtype=bool)
+    dx, dy = np.subtract(xc, rx), np.subtract(yc, ry)
+    cols = [
+        (c * dx + s * dy) * inv_d,
+        (-s * dx + c * dy) * inv_d,
+        np.multiply(s_r, inv_d),
+        np.multiply(s_h, inv_d),
+        np.multiply(t_r, inv_t),
+        np.multiply(t_h, inv_t),
+        np.ones(valid.shape),
+    ]
+    invalid = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0)
+    if with_cov:
+        cc, ss, cs = c * c, s * s, c * s
+        qxx = cc * pxx + 2.0 * cs * pxy + ss * pyy
+        qyy = ss * pxx - 2.0 * cs * pxy + cc * pyy
+        qxy = (cc - ss) * pxy + cs * (np.subtract(pyy, pxx))
+        sx = np.sqrt(np.where(qxx > 0.0, qxx, 0.0))
+        sy = np.sqrt(np.where(qyy > 0.0, qyy, 0.0))
+        both = (sx > 0.0) & (sy > 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = np.where(both, qxy / (sx * sy), 0.0)
+        cols += [sx / (sx + std_scale), sy / (sy + std_scale), rho]
+        invalid += (0.0, 0.0, 0.0)
+    out = np.stack(cols, axis=-1)
+    out[~valid] = invalid
+    if with_cov:
+        out = np.concatenate([out, np.asarray(risk, dtype=np.float64)[..., None]], axis=-1)
     return out

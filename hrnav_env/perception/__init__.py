@@ -5,6 +5,14 @@ odometry) to the time of arrival at the crossing, before the paper's methods tur
 crossing uncertainty. The tracker itself is :class:`hrnav_env.core.AgentTracker`.
 """
 
-from .arrival import grown_heading_variances, ou_chord_variance, time_to_crossing
+from .arrival import (
+    grown_heading_variances,
+    grown_heading_variances_batch,
+    ou_chord_variance,
+    ou_chord_variance_batch,
+    time_to_crossing,
+    time_to_crossing_batch,
+)
 
-__all__ = ["grown_heading_variances", "ou_chord_variance", "time_to_crossing"]
+__all__ = ["grown_heading_variances", "grown_heading_variances_batch", "ou_chord_variance",
+           "ou_chord_variance_batch", "time_to_crossing", "time_to_crossing_batch"]

@@ -31,12 +31,15 @@ goal, odometry corrections): its heading variance grows by ``rate * t``
 seeds). Positions are not grown: the along-path part of their future uncertainty is the
 speeds', which the risk model takes from the tracker.
 
-Plain floats and :mod:`math`: the environment calls this every step.
+Plain floats and :mod:`math`: the environment calls this every step. The ``*_batch``
+twins at the end compute the same on numpy arrays, for the vector environment.
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 
 def ou_chord_variance(t: float, sigma: float, tau: float) -> float:
@@ -87,3 +90,52 @@ def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human
         return 0.0
     s_h = ((x_robot - x_human) * sr - (y_robot - y_human) * cr) / den
     return s_h / v_human if s_h > 0.0 else 0.0
+
+
+# -- batched twins ------------------------------------------------------------------------
+# The same formulas on numpy arrays (leading axes broadcast), for the vector environment;
+# tests/test_risk_batch.py ties each to its scalar function above.
+
+_exp = np.frompyfunc(math.exp, 1, 1)
+
+def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
+    """:func:`ou_chord_variance` elementwise (``t``, ``sigma``, ``tau`` broadcast)."""
+    t, sigma, tau = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                          for a in (t, sigma, tau)))
+    x = t / tau
+    ex = np.exp(-x)
+    # the closed form cancels like 1 / x^2: for small x, numpy's exp (which may differ from
+    # libm's in the last bit) would move the result by up to 1e-10; math.exp there keeps
+    # the scalar's numbers
+    near = (x >= 1e-3) & (x < 0.1)
+    if near.any():
+        ex[near] = _exp(-x[near]).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):  # x = 0 takes the series
+        closed = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
+    series = x * (2.0 / 3.0 - x * (0.25 - x / 15.0))
+    f = np.where(x < 1e-3, series, closed)
+    return np.where((t <= 0.0) | (sigma == 0.0), 0.0, sigma * sigma * f)
+
+
+def grown_heading_variances_batch(t, robot_heading_var, human_heading_var, walk_sigma,
+                                  walk_tau, robot_heading_rate):
+    """:func:`grown_heading_variances` elementwise: ``(phi_R, phi_H)`` variance arrays."""
+    t, rv, hv = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                      for a in (t, robot_heading_var, human_heading_var)))
+    ahead = t > 0.0
+    grown_r = np.where(ahead, rv + robot_heading_rate * t, rv)
+    grown_h = np.where(ahead, hv + ou_chord_variance_batch(t, walk_sigma, walk_tau), hv)
+    return grown_r, grown_h
+
+
+def time_to_crossing_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
+                           v_human, parallel_sin: float) -> np.ndarray:
+    """:func:`time_to_crossing` elementwise (``v_human > 0``)."""
+    cr, sr = np.cos(phi_robot), np.sin(phi_robot)
+    ch, sh = np.cos(phi_human), np.sin(phi_human)
+    den = ch * sr - sh * cr  # u_H x u_R
+    with np.errstate(divide="ignore", invalid="ignore"):  # parallel rows give 0
+        s_h = ((np.asarray(x_robot) - x_human) * sr - (np.asarray(y_robot) - y_human) * cr
+               ) / den
+        t = s_h / v_human
+    return np.where((np.abs(den) < parallel_sin) | ~(s_h > 0.0), 0.0, t).astype(np.float64)

@@ -4,10 +4,14 @@ from .risk import (
     ConflictRisk,
     RiskConfig,
     arrival_risk,
+    arrival_risk_batch,
     conflict_event,
     conflict_probability,
+    conflict_probability_batch,
     passing_risk,
+    passing_risk_batch,
     robot_arrival,
+    robot_arrival_batch,
 )
 
 
@@ -25,5 +29,6 @@ def __getattr__(name):
 
 
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
-           "SafetyShield", "arrival_risk", "conflict_event", "conflict_probability",
-           "passing_risk", "robot_arrival"]
+           "SafetyShield", "arrival_risk", "arrival_risk_batch", "conflict_event",
+           "conflict_probability", "conflict_probability_batch", "passing_risk",
+           "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]

@@ -44,8 +44,9 @@ motions instead. :func:`conflict_probability` is the last formula alone, so the
 calibration study can score variants (a zero crossing covariance, the "mean only"
 baseline) from the same terms.
 
-Everything here works on plain floats (one problem per call, as the environment needs
-it every step) and uses only :mod:`math`.
+Everything above works on plain floats (one problem per call, as the environment needs
+it every step) and uses only :mod:`math`; the ``*_batch`` twins at the end of the module
+compute the same numbers on numpy arrays (one call per step for a vector of envs).
 """
 
 from __future__ import annotations
@@ -54,8 +55,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from .._validate import check_flag, check_real
-from ..perception.arrival import grown_heading_variances
+from ..perception.arrival import grown_heading_variances, grown_heading_variances_batch
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
@@ -297,4 +300,156 @@ def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list
         if below[k]:
             nxt = k
         out[k] = nxt != math.inf and (window_steps is None or nxt - k <= window_steps)
+    return out
+
+
+# -- batched kernels ---------------------------------------------------------------------
+# The same formulas on numpy arrays (any leading shape, broadcast together), for the vector
+# environment: one call scores N envs (x K pedestrians). Every branch of the scalar
+# functions above becomes a mask; tests/test_risk_batch.py ties each kernel to its scalar
+# twin. The scalar functions stay the per-step path of the single environment.
+
+# math.erf elementwise: numpy has no erf, and the scalar model's own erf keeps both
+# paths on the same numbers (scipy is only a development dependency)
+_erf = np.frompyfunc(math.erf, 1, 1)
+
+
+def _f64(*arrays):
+    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+
+
+def robot_arrival_batch(s, v0, v_cmd, accel: float, v_min: float):
+    """:func:`robot_arrival` elementwise: ``(t, v)`` arrays for arrays ``s, v0, v_cmd``."""
+    s, v0, v_cmd = _f64(s, v0, v_cmd)
+    vc = np.where(v_cmd > v_min, v_cmd, v_min)
+    v0_floor = np.where(v0 > v_min, v0, v_min)
+    behind = s <= 0.0
+    v0p = np.where(v0 > 0.0, v0, 0.0)
+    dv = vc - v0p
+    d_ramp = np.abs(vc * vc - v0p * v0p) / (2.0 * accel)
+    cruise = s >= d_ramp
+    up = dv > 0.0
+    with np.errstate(invalid="ignore"):  # the unselected ramp branches of s <= 0
+        v_up = np.sqrt(v0p * v0p + 2.0 * accel * s)
+        v_down = np.sqrt(np.maximum(v0p * v0p - 2.0 * accel * s, vc * vc))
+    t = np.where(up, (v_up - v0p) / accel, (v0p - v_down) / accel)
+    v = np.where(up, v_up, v_down)
+    t = np.where(cruise, np.abs(dv) / accel + (s - d_ramp) / vc, t)
+    v = np.where(cruise, vc, v)
+    t = np.where(behind, s / v0_floor, t)
+    v = np.where(behind, v0_floor, v)
+    return t, v
+
+
+def conflict_probability_batch(mu, sigma, window) -> np.ndarray:
+    """:func:`conflict_probability` elementwise (``sigma > 0``)."""
+    mu, sigma, window = _f64(mu, sigma, window)
+    k = _SQRT1_2 / sigma
+    hi = _erf((window - mu) * k).astype(np.float64)
+    lo = _erf((-window - mu) * k).astype(np.float64)
+    return np.clip(0.5 * (hi - lo), 0.0, 1.0)
+
+
+def _risk_of(applies: np.ndarray, mu, sigma, window) -> np.ndarray:
+    """The conflict probability where ``applies``, 0 elsewhere (erf only where needed)."""
+    risk = np.zeros(applies.shape)
+    if applies.any():
+        risk[applies] = conflict_probability_batch(mu[applies], sigma[applies],
+                                                   window[applies])
+    return risk
+
+
+def _masked(applies: np.ndarray, risk: np.ndarray, terms: tuple, passing: bool
+            ) -> ConflictRisk:
+    """A :class:`ConflictRisk` of arrays, every term 0 where the model gives no risk (as
+    :data:`NO_RISK` is for the scalar functions)."""
+    out = [np.where(applies, t, 0.0) for t in terms]
+    return ConflictRisk(risk, *out, applies.copy(), np.full(applies.shape, passing) & applies)
+
+
+def arrival_risk_batch(
+    xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
+    y_human, v0_robot, v_cmd, v_human, var_v_human, radius_sum: float, accel: float,
+    cfg: RiskConfig,
+) -> ConflictRisk:
+    """:func:`arrival_risk` elementwise: a :class:`ConflictRisk` whose fields are arrays
+    of the broadcast shape (``applies`` and ``passing`` boolean; ``passing`` all False)."""
+    (xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
+     y_human, v0_robot, v_cmd, v_human, var_v_human) = _f64(
+        xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
+        y_human, v0_robot, v_cmd, v_human, var_v_human)
+    cr, sr = np.cos(phi_robot), np.sin(phi_robot)
+    ch, sh = np.cos(phi_human), np.sin(phi_human)
+    sin_a = cr * sh - sr * ch
+    d = radius_sum + cfg.margin
+    s_r = (xc - x_robot) * cr + (yc - y_robot) * sr
+    s_h = (xc - x_human) * ch + (yc - y_human) * sh
+    v_min = cfg.v_min
+    vh = np.where(v_human > v_min, v_human, v_min)
+    t_r, vr = robot_arrival_batch(s_r, v0_robot, v_cmd, accel, v_min)
+    t_h = s_h / vh
+    applies = ~((np.abs(sin_a) < cfg.parallel_sin) | (s_r < -d) | (s_h < -d)
+                | (np.where(t_r < t_h, t_r, t_h) > cfg.horizon))
+    ax = cr / vr - ch / vh
+    ay = sr / vr - sh / vh
+    var_c = ax * ax * cov_xx + 2.0 * ax * ay * cov_xy + ay * ay * cov_yy
+    var_c = np.where(var_c > 0.0, var_c, 0.0)
+    g = s_h / (vh * vh)
+    var_v = g * g * var_v_human
+    floor = cfg.sigma_floor
+    sigma = np.sqrt(var_c + var_v + floor * floor)
+    mu = t_r - t_h
+    with np.errstate(divide="ignore", invalid="ignore"):  # parallel rows do not apply
+        w = d * np.hypot(ax, ay) / np.abs(sin_a)
+    risk = _risk_of(applies, mu, sigma, w)
+    return _masked(applies, risk, (mu, sigma, w, var_c, var_v, t_r, t_h, vr), False)
+
+
+def passing_risk_batch(
+    phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot, phi_human, x_human, y_human,
+    cov_pos_human, var_phi_human, v_cmd, v_human, radius_sum: float, walk_sigma: float,
+    walk_tau: float, cfg: RiskConfig,
+) -> ConflictRisk:
+    """:func:`passing_risk` elementwise; ``cov_pos_human`` is an array of shape
+    ``(..., 2, 2)`` (the pedestrian's position covariance per problem). Returns a
+    :class:`ConflictRisk` of arrays (``passing`` True where ``applies``)."""
+    cov = np.asarray(cov_pos_human, dtype=np.float64)
+    (phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot, phi_human, x_human,
+     y_human, var_phi_human, v_cmd, v_human, sxx, sxy, syy) = _f64(
+        phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot, phi_human, x_human,
+        y_human, var_phi_human, v_cmd, v_human, cov[..., 0, 0], cov[..., 0, 1],
+        cov[..., 1, 1])
+    d = radius_sum + cfg.margin
+    cr, sr = np.cos(phi_robot), np.sin(phi_robot)
+    rx, ry = x_human - x_robot, y_human - y_robot
+    vr = np.where(v_cmd > 0.0, v_cmd, 0.0)
+    wx = v_human * np.cos(phi_human) - vr * cr
+    wy = v_human * np.sin(phi_human) - vr * sr
+    w2 = wx * wx + wy * wy
+    dist = np.hypot(rx, ry)
+    still = w2 < 1e-12  # neither moves relative to the other: a conflict only if it is now
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_star = -(rx * wx + ry * wy) / w2
+        wn = np.sqrt(w2)
+        nx, ny = -wy / wn, wx / wn
+    moving = ~still & ~((t_star > cfg.horizon) | ((t_star < 0.0) & (dist >= d)))
+    t = np.where(moving & (t_star > 0.0), t_star, 0.0)
+    e = rx * nx + ry * ny
+    g_r, g_h = grown_heading_variances_batch(t, var_phi_robot, var_phi_human, walk_sigma,
+                                             walk_tau, cfg.robot_heading_rate)
+    var = (nx * nx * sxx + 2.0 * nx * ny * sxy + ny * ny * syy + var_pos_robot
+           + t * t * (v_human * v_human * g_h + vr * vr * g_r))
+    floor = cfg.sigma_floor * wn
+    sigma = np.sqrt(np.where(var > 0.0, var, 0.0) + floor * floor)
+    risk = _risk_of(moving, e, sigma, np.full(e.shape, d))
+    out = _masked(moving, risk, (e, sigma, np.full(e.shape, d), var, np.zeros(e.shape), t,
+                                 np.zeros(e.shape), vr), True)
+    touching = still & (dist < d)
+    if touching.any():
+        # ConflictRisk(1.0, dist, 0.0, d, 0, 0, 0, 0, vr, True, True) of the scalar rule
+        out = out._replace(
+            risk=np.where(touching, 1.0, out.risk), mu=np.where(touching, dist, out.mu),
+            window=np.where(touching, d, out.window),
+            v_arrival=np.where(touching, vr, out.v_arrival),
+            applies=out.applies | touching, passing=out.passing | touching)
     return out
