@@ -29,6 +29,8 @@ if registry is not None and "HRCrossing-v0" not in registry:
     register(
         id="HRCrossing-v0",
         entry_point="hrnav_env.envs.hr_crossing:HRCrossingEnv",
+        # gym.make_vec(..., vectorization_mode="vector_entry_point"): the batched env
+        vector_entry_point="hrnav_env.envs.vector:HRCrossingVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
 

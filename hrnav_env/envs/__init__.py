@@ -1,4 +1,4 @@
-"""The Gymnasium environment ``HRCrossing-v0`` and its configuration."""
+"""The Gymnasium environment ``HRCrossing-v0``, its vector version and its configuration."""
 
 from .config import (
     EstimatorConfig,
@@ -7,11 +7,13 @@ from .config import (
     RewardConfig,
 )
 from .hr_crossing import HRCrossingEnv
+from .vector import HRCrossingVectorEnv
 
 __all__ = [
     "EstimatorConfig",
     "HRCrossingConfig",
     "HRCrossingEnv",
+    "HRCrossingVectorEnv",
     "ObservationConfig",
     "RewardConfig",
 ]

@@ -1,0 +1,547 @@
+"""``HRCrossingVectorEnv``: N ``HRCrossing-v0`` episodes in one batched world (issue 10).
+
+``gym.make_vec("HRCrossing-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+builds it. It computes what :class:`~hrnav_env.envs.HRCrossingEnv` computes -- tracker,
+look-ahead growth, crossing estimate, risk, observation, reward, cost -- as arrays over
+the envs, on :class:`hrnav_env.world.batch.BatchWorld` (one pymunk space):
+
+* the tracker is one batched :class:`~hrnav_env.core.kalman.AgentTracker` (numpy filter);
+* the crossing estimate is one call of :func:`hrnav_env.core.estimate_crossing` on
+  ``(M, 6)`` means and ``(M, 6, 6)`` covariances for ``"linearization"`` and
+  ``"sigma_point"`` (the core's vectorised path); the other methods (fuzzy, Monte Carlo)
+  loop over the problems with the single env's call, so they give its numbers;
+* risk, look-ahead and observation use the ``*_batch`` kernels of
+  :mod:`hrnav_env.safety.risk`, :mod:`hrnav_env.perception.arrival` and
+  :mod:`hrnav_env.envs.observation`, tied by tests to the single env's scalar code.
+
+Per-pedestrian quantities are kept as flat arrays of ``M = N * K`` rows (row ``i K + k``
+is pedestrian ``k`` of env ``i``); HRCrossing-v0 has ``K = 1``.
+
+**Spaces** ``single_observation_space`` / ``single_action_space`` are the single env's;
+``observation_space`` ``(N, n)`` and ``action_space`` ``(N, 2)`` their batches.
+
+**Actions** an array of shape ``(N, 2)`` of real numbers, row ``i`` for env ``i`` (the
+single env's rule: finite values outside [-1, 1] are clipped). Any other shape, a row
+that is not two real numbers, bool/str/complex/object entries, NaN or inf raise
+``ValueError`` naming the env index where there is one.
+
+**Autoreset** ``AutoresetMode.SAME_STEP`` (``metadata["autoreset_mode"]``): an env whose
+episode ends (``terminated`` or ``truncated``) is reset inside the same ``step``; the
+returned observation and info rows are those of the new episode, and the ending ones are
+in ``info["final_obs"]`` (object array, the observation where ``info["_final_obs"]``) and
+``info["final_info"]`` (the step's info, with masks ``_key`` True for the ended envs).
+``truncated`` is the time limit (``max_episode_steps``, the registration's 250 by
+default; None disables it), as Gymnasium's ``TimeLimit`` sets it on the single env.
+
+**Info** a dict of arrays of length N (Gymnasium's vector convention, every key ``key``
+with a boolean mask ``_key``): ``cost``, ``costs`` (``risk``, ``collision``,
+``discomfort``), ``rewards`` (the terms), ``is_success``, ``collision``, ``crossing``
+(``mean`` (N, 2), ``cov`` (N, 2, 2), ``valid``, ``s_robot``, ``s_human``, ``t_robot``,
+``t_human``), ``pedestrian`` (``true`` and ``estimate``, (N, 4): x, y, heading, speed),
+``robot`` (N, 4), ``separation``, ``min_separation``; after a reset ``scenario`` (object
+array of :class:`~hrnav_env.world.ScenarioSpec`, masked to the envs that were reset).
+
+**Seeding** ``reset(seed=s)`` starts env ``i`` from ``np.random.default_rng(s + i)``, the
+generator the single env's ``reset(seed=s + i)`` gets (Gymnasium's rule for vector envs),
+so the same seed gives the same streams. Until an env's first autoreset its episode is
+the single env's to rounding. Later episodes continue each env's generator, as the
+single env's do, but the measurement noise of an autoreset is drawn for all envs at once
+(:class:`BatchWorld` has no per-env draw), so the other envs' noise streams skip those
+draws: still independent normals and still reproducible per seed, no longer bit for bit
+the single env's. ``options={"reset_mask": mask}`` resets only the envs where the (N,)
+boolean ``mask`` is True; ``options={"scenario": name}`` draws that scenario.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .. import MAX_EPISODE_STEPS
+from .._validate import check_integer, show
+from ..core.estimate import estimate_crossing
+from ..core.kalman import AgentTracker
+from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
+from ..safety.risk import (
+    ConflictRisk,
+    arrival_risk_batch,
+    passing_risk_batch,
+    robot_arrival_batch,
+)
+from ..world.batch import MAX_ENVS, BatchWorld
+from .config import HRCrossingConfig
+from .observation import crossing_features_batch, observation_names
+
+_FAST_METHODS = ("linearization", "sigma_point")
+_REWARD_TERMS = ("progress", "success", "collision", "time", "risk", "wall")
+
+
+def _masked_info(info: dict, mask: np.ndarray) -> dict:
+    """``info`` with a mask ``_key`` beside every key, nested dicts included."""
+    out = {}
+    for key, value in info.items():
+        out[key] = _masked_info(value, mask) if isinstance(value, dict) else value
+        out[f"_{key}"] = mask.copy()
+    return out
+
+
+def _copy_info(info: dict) -> dict:
+    return {k: _copy_info(v) if isinstance(v, dict) else np.copy(v) for k, v in info.items()}
+
+
+class HRCrossingVectorEnv(VectorEnv):
+    """``num_envs`` HRCrossing-v0 envs stepped together (module docstring)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012
+
+    def __init__(self, num_envs: int = 1, config: HRCrossingConfig | None = None,
+                 max_episode_steps: int | None = MAX_EPISODE_STEPS,
+                 render_mode: str | None = None, **kwargs: Any):
+        n = check_integer(num_envs, "num_envs", 1, MAX_ENVS)
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (the vector env does not render; "
+                             f"render a single HRCrossing-v0); got {render_mode!r}")
+        self.max_episode_steps = (None if max_episode_steps is None else
+                                  check_integer(max_episode_steps, "max_episode_steps", 1))
+        self.config = cfg = HRCrossingConfig.from_kwargs(config, **kwargs)
+        self.render_mode = None
+        self.num_envs = n
+        self.n_peds = k = 1
+        self.world = BatchWorld(n, k, cfg.world, cfg.robot, cfg.pedestrian, cfg.sensor,
+                                cfg.scenario)
+        self.control_dt = self.world.control_dt
+
+        obs_cfg = cfg.observation
+        self.observation_names = observation_names(obs_cfg.observe_crossing,
+                                                   obs_cfg.crossing_covariance)
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.observation_names),),
+                                                   dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+
+        est = cfg.estimator
+        self._method = est.uncertainty
+        self._method_params = dict(est.method_params)
+        self._tracker = None
+        if est.tracker == "ukf":
+            # the single env's tracker settings (HRCrossingEnv.__init__)
+            self._tracker = AgentTracker(
+                heading_std_meas=max(cfg.sensor.heading_std, 1e-6),
+                position_std_meas=max(cfg.sensor.position_std, 1e-6),
+                heading_walk_std=est.tracker_heading_rate_std,
+                speed_walk_std=est.tracker_speed_rate_std,
+                speed_std0=max((cfg.pedestrian.speed_range[1] - cfg.pedestrian.speed_range[0])
+                               / math.sqrt(12.0), 0.05),
+            )
+            t = self._tracker
+            self._p0 = np.diag([t.heading_std_meas ** 2, t.position_std_meas ** 2,
+                                t.position_std_meas ** 2, t.speed_std0 ** 2])
+        r = cfg.robot
+        self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
+        self._radius_sum = r.radius + cfg.pedestrian.radius
+        self._inv_d = 1.0 / obs_cfg.distance_scale
+        self._inv_t = 1.0 / obs_cfg.time_scale
+        self._inv_v = 1.0 / (r.max_v + cfg.pedestrian.speed_range[1])
+        self._unicycle = cfg.action_mode == "unicycle"
+        self._walk = (cfg.pedestrian.heading_std, cfg.pedestrian.heading_tau)
+        sh, sp = cfg.sensor.heading_std, cfg.sensor.position_std
+        self._sensor_cov = np.diag([sh * sh, sp * sp, sp * sp])
+        self._v0_prior = 0.5 * sum(cfg.pedestrian.speed_range)
+
+        m = n * k
+        self._steps = np.full(n, -1, dtype=np.int64)  # -1: never reset
+        self._v_cmd = np.zeros(n)
+        self._prev_goal_dist = np.zeros(n)
+        self._min_sep = np.zeros(n)
+        self._success = np.zeros(n, bool)
+        self._specs = np.full(n, None, dtype=object)
+        # this step's estimate, per pedestrian row (M = N K)
+        self._s = {name: np.zeros(m) for name in (
+            "phr", "xr", "yr", "phh", "xh", "yh", "vh", "var_v", "vr", "xc", "yc", "pxx",
+            "pxy", "pyy", "s_r", "s_h", "t_r", "t_h", "risk", "lookahead")}
+        self._s["valid"] = np.zeros(m, bool)
+        self._ped_cov = np.zeros((m, 3, 3))
+
+    # -- Gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        scenario, mask = self._options(options)
+        super().reset(seed=seed)
+        ids = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
+        specs = self.world.reset(ids, seeds=seed, scenario=scenario)
+        self._start(ids, specs)
+        obs = self._observe()
+        info = self._info(self._zero_terms(), np.ones(self.num_envs, bool))
+        if mask is not None:
+            info = _masked_info(_unmasked(info), mask)
+        info["scenario"] = self._specs.copy()
+        info["_scenario"] = np.zeros(self.num_envs, bool)
+        info["_scenario"][ids] = True
+        return obs, info
+
+    def step(self, actions):
+        if np.any(self._steps < 0):
+            raise ResetNeeded("call reset() before step(): the episodes have not started")
+        a = self._actions(actions)
+        w, rc = self.world, self.config.robot
+        if self._unicycle:
+            self._v_cmd = rc.max_v * 0.5 * (a[:, 0] + 1.0)
+            w.step(self._v_cmd, rc.max_omega * a[:, 1])
+        else:
+            self._v_cmd = np.minimum(np.abs(0.5 * rc.max_wheel_speed * (a[:, 0] + a[:, 1])),
+                                     rc.max_v)
+            w.step_wheels(rc.max_wheel_speed * a[:, 0], rc.max_wheel_speed * a[:, 1])
+        self._steps += 1
+        if self._tracker is not None:
+            self._tracker.step(w.measure_pedestrians().reshape(-1, 3), self.control_dt)
+        self._sense(None)
+
+        goal_dist = w.robot_goal_distance
+        collided = w.robots.collided.copy()
+        success = (goal_dist <= rc.goal_tolerance) & ~collided
+        rw = self.config.reward
+        risk = self._env_risk()
+        n = self.num_envs
+        terms = {
+            "progress": rw.progress * (self._prev_goal_dist - goal_dist),
+            "success": np.where(success, rw.success, 0.0),
+            "collision": np.where(collided, rw.collision, 0.0),
+            "time": np.full(n, rw.time),
+            "risk": rw.risk * risk,
+            "wall": np.where(w.robots.hit_wall, rw.wall, 0.0),
+        }
+        self._prev_goal_dist = goal_dist
+        self._success = success
+        reward = (terms["progress"] + terms["success"] + terms["collision"] + terms["time"]
+                  + terms["risk"] + terms["wall"])
+        terminated = success | collided
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, bool)
+        else:
+            truncated = self._steps >= self.max_episode_steps
+        obs = self._observe()
+        everyone = np.ones(n, bool)
+        info = self._info(terms, everyone)
+        done = terminated | truncated
+        if done.any():
+            ids = np.flatnonzero(done)
+            final_obs = np.full(n, None, dtype=object)
+            for i in ids.tolist():
+                final_obs[i] = obs[i].copy()
+            final_info = _masked_info(_unmasked(_copy_info(info)), done)
+            info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+            info["final_info"], info["_final_info"] = final_info, done.copy()
+            specs = self.world.reset(ids)
+            self._start(ids, specs)
+            fresh_obs = self._observe()
+            obs[ids] = fresh_obs[ids]
+            fresh = self._info(self._zero_terms(), everyone)
+            _overwrite_rows(info, fresh, ids)
+            info["scenario"] = self._specs.copy()
+            info["_scenario"] = done.copy()
+        return obs, reward, terminated, truncated, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: the pymunk space goes with the object."""
+
+    # -- pieces -----------------------------------------------------------------------
+    def _options(self, options):
+        if options is None:
+            return None, None
+        if not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict (allowed keys: 'reset_mask', "
+                             f"'scenario') or None; got {show(options)}")
+        unknown = set(options) - {"scenario", "reset_mask"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown, key=repr)}; "
+                             "allowed: ['reset_mask', 'scenario']")
+        mask = options.get("reset_mask")
+        if mask is not None:
+            arr = np.asarray(mask)
+            if arr.shape != (self.num_envs,) or arr.dtype != np.bool_:
+                raise ValueError(f"options['reset_mask'] must be a boolean array of shape "
+                                 f"({self.num_envs},); got {show(mask)}")
+            if np.any(self._steps[~arr] < 0):
+                raise ValueError("options['reset_mask'] must include every env that was "
+                                 "never reset (the first reset starts all envs)")
+            mask = arr.copy()
+        return options.get("scenario"), mask
+
+    def _actions(self, actions) -> np.ndarray:
+        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule)."""
+        n = self.num_envs
+        arr = None
+        if not isinstance(actions, (str, bytes)):
+            try:
+                arr = np.asarray(actions)
+            except (TypeError, ValueError):  # ragged rows
+                arr = None
+        if arr is None or arr.shape != (n, 2) or arr.dtype.kind not in "iuf":
+            self._bad_row(actions, arr)
+        a = arr.astype(np.float64)
+        finite = np.isfinite(a).all(axis=1)
+        if not finite.all():
+            i = int(np.flatnonzero(~finite)[0])
+            raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
+                             f"rejected); got {show(actions[i])}")
+        return np.clip(a, -1.0, 1.0)
+
+    def _bad_row(self, actions, arr) -> None:
+        n = self.num_envs
+        if arr is not None and arr.ndim >= 1 and len(arr) == n:
+            rows = arr if arr.dtype != object or arr.ndim > 1 else list(actions)
+            for i in range(n):
+                try:
+                    row = np.asarray(rows[i])
+                except (TypeError, ValueError):
+                    row = None
+                if row is None or row.shape != (2,) or row.dtype.kind not in "iuf":
+                    what = "?" if row is None else f"dtype {row.dtype}, shape {row.shape}"
+                    raise ValueError(f"actions[{i}] (env {i}) must be 2 real numbers (bool, "
+                                     f"str, complex and object entries are rejected); got "
+                                     f"{show(rows[i])} ({what})")
+        what = "?" if arr is None else f"dtype {arr.dtype}, shape {arr.shape}"
+        raise ValueError(f"actions must be an array of shape ({n}, 2) of real numbers, one "
+                         f"row (a0, a1) per env; got {show(actions)} ({what})")
+
+    def _zero_terms(self) -> dict:
+        return {t: np.zeros(self.num_envs) for t in _REWARD_TERMS}
+
+    def _start(self, ids: np.ndarray, specs) -> None:
+        """Episode state of the envs ``ids`` just reset in the world (HRCrossingEnv.reset)."""
+        w, k = self.world, self.n_peds
+        for i, sp in zip(ids.tolist(), specs, strict=True):
+            self._specs[i] = sp[0] if k == 1 else sp
+        self._steps[ids] = 0
+        self._success[ids] = False
+        self._v_cmd[ids] = 0.0  # a standing robot's risk at reset
+        self._prev_goal_dist[ids] = w.robot_goal_distance[ids]
+        self._min_sep[ids] = w.separation.min(axis=1)[ids]
+        rows = (ids[:, None] * k + np.arange(k)).reshape(-1)
+        if self._tracker is not None:
+            z = w.measure_pedestrians().reshape(-1, 3)
+            self._init_tracker(rows, z)
+        self._sense(rows)
+
+    def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
+        t, m = self._tracker, self.num_envs * self.n_peds
+        if len(rows) == m:
+            t.initialize(z, v0=self._v0_prior)
+            return
+        # restart only ``rows``: the others re-enter with their own mean and covariance
+        mean, cov = t.mean, t.cov
+        z0, v0 = mean[:, :3].copy(), mean[:, 3].copy()
+        z0[rows], v0[rows] = z[rows], self._v0_prior
+        cov[rows] = self._p0
+        t.initialize(z0, v0=v0, P0=cov)
+
+    def _sense(self, rows: np.ndarray | None) -> None:
+        """HRCrossingEnv._sense for the pedestrian rows ``rows`` (None: all)."""
+        w, cfg, k = self.world, self.config, self.n_peds
+        pick = slice(None) if rows is None else rows
+        est_r = np.repeat(w.robot_estimate(), k, axis=0)[pick]
+        if self._tracker is not None:
+            hp, ph = self._tracker.heading_position_cov()
+            hp, ph = hp[pick], ph[pick]
+            mean, cov = self._tracker.mean, self._tracker.cov
+            vh, var_v = mean[pick, 3], cov[pick, 3, 3]
+        else:
+            hp = w.measure_pedestrians().reshape(-1, 3)[pick]
+            ph = np.broadcast_to(self._sensor_cov, (len(hp), 3, 3)).copy()
+            vh = np.hypot(w.peds.vx, w.peds.vy).reshape(-1)[pick]
+            var_v = np.zeros(len(hp))
+        phr, xr, yr = est_r[:, 0], est_r[:, 1], est_r[:, 2]
+        phh, xh, yh = hp[:, 0].copy(), hp[:, 1], hp[:, 2]
+        back = vh < 0.0  # walking backwards along phi is walking forwards along phi + pi
+        if back.any():
+            vh = np.abs(vh)
+            phh[back] = np.where(phh[back] <= 0.0, phh[back] + math.pi, phh[back] - math.pi)
+        vr = np.abs(np.repeat(w.robots.v, k))[pick]
+        rk = cfg.risk
+        vh_f = np.where(vh > rk.v_min, vh, rk.v_min)
+        if rk.grow_to_arrival:
+            t_look = np.minimum(time_to_crossing_batch(phr, xr, yr, phh, xh, yh, vh_f,
+                                                       rk.parallel_sin), rk.horizon)
+        else:
+            t_look = np.zeros(len(phr))
+        hv0, pv = self._odom_var
+        hv, phh_var = grown_heading_variances_batch(t_look, hv0, ph[:, 0, 0], self._walk[0],
+                                                    self._walk[1], rk.robot_heading_rate)
+        # 6-input covariance (phi_R, phi_H, x_R, y_R, x_H, y_H): robot odometry and the
+        # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
+        C = np.zeros((len(phr), 6, 6))
+        C[:, 0, 0] = hv
+        C[:, 2, 2] = C[:, 3, 3] = pv
+        hb = [1, 4, 5]
+        C[:, [[1], [4], [5]], hb] = ph
+        C[:, 1, 1] = phh_var
+        m = np.stack((phr, phh, xr, yr, xh, yh), axis=-1)
+        xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate(m, C)
+        valid = valid & (vh >= cfg.estimator.min_speed)
+
+        s = self._s
+        for name, value in (("phr", phr), ("xr", xr), ("yr", yr), ("phh", phh), ("xh", xh),
+                            ("yh", yh), ("vh", vh), ("var_v", var_v), ("vr", vr),
+                            ("xc", xc), ("yc", yc), ("pxx", pxx), ("pxy", pxy),
+                            ("pyy", pyy), ("s_r", s_r), ("s_h", s_h), ("valid", valid),
+                            ("lookahead", t_look)):
+            s[name][pick] = value
+        self._ped_cov[pick] = ph
+        v_cmd = np.repeat(self._v_cmd, k)[pick]
+        c = self._risk_terms(v_cmd, pick)
+        s["risk"][pick] = c.risk
+        t_r = robot_arrival_batch(s_r, vr, v_cmd, cfg.robot.max_wheel_accel, rk.v_min)[0]
+        s["t_r"][pick] = np.where(c.applies, c.t_robot, t_r)
+        s["t_h"][pick] = np.where(c.applies, c.t_human, s_h / vh_f)
+
+    def _estimate(self, m: np.ndarray, C: np.ndarray):
+        if self._method in _FAST_METHODS:
+            est = estimate_crossing(m, C, self._method, **self._method_params)
+            ests = [est]
+        else:  # fuzzy and Monte Carlo: the single env's call, problem by problem
+            ests = [estimate_crossing(m[j], C[j], self._method, **self._method_params)
+                    for j in range(len(m))]
+        mean = np.array([e.mean for e in ests]).reshape(-1, 2)
+        cov = np.array([e.cov for e in ests]).reshape(-1, 2, 2)
+        flat = [np.array([getattr(e, a) for e in ests]).reshape(-1)
+                for a in ("s_robot", "s_human", "valid")]
+        return (mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1], flat[0],
+                flat[1], flat[2].astype(bool))
+
+    def _risk_terms(self, v_cmd: np.ndarray, pick=slice(None)) -> ConflictRisk:
+        """HRCrossingEnv._risk_terms for the rows ``pick``, commanded speeds ``v_cmd``."""
+        s, cfg = self._s, self.config
+        phr, xr, yr = s["phr"][pick], s["xr"][pick], s["yr"][pick]
+        phh, xh, yh, vh = s["phh"][pick], s["xh"][pick], s["yh"][pick], s["vh"][pick]
+        res = arrival_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
+                                 s["pxy"][pick], s["pyy"][pick], phr, xr, yr, phh, xh, yh,
+                                 s["vr"][pick], v_cmd, vh, s["var_v"][pick], self._radius_sum,
+                                 cfg.robot.max_wheel_accel, cfg.risk)
+        standing = vh < cfg.estimator.min_speed
+        passing = standing | (np.abs(np.sin(phh - phr)) < cfg.risk.parallel_sin)
+        if not passing.any():
+            return res
+        # no usable crossing (a standing body, parallel paths): the closest approach
+        j = np.flatnonzero(passing)
+        ph = self._ped_cov[pick][j]
+        hv0, pv = self._odom_var
+        pr = passing_risk_batch(phr[j], xr[j], yr[j], hv0, pv, phh[j], xh[j], yh[j],
+                                ph[:, 1:, 1:], ph[:, 0, 0], np.asarray(v_cmd)[j],
+                                np.where(standing[j], 0.0, vh[j]), self._radius_sum,
+                                self._walk[0], self._walk[1], cfg.risk)
+        out = []
+        for a, b in zip(res, pr, strict=True):
+            a = a.copy()
+            a[j] = b
+            out.append(a)
+        return ConflictRisk(*out)
+
+    def predicted_risk(self, v_robot) -> np.ndarray:
+        """Each env's risk of its current crossing estimate if the robot were commanded
+        ``v_robot`` (m/s, shape (N,)); :meth:`HRCrossingEnv.predicted_risk` per env."""
+        v = np.abs(np.asarray(v_robot, dtype=np.float64))
+        if v.shape != (self.num_envs,):
+            raise ValueError(f"v_robot must have shape ({self.num_envs},); got {v.shape}")
+        risk = self._risk_terms(np.repeat(v, self.n_peds)).risk
+        return risk.reshape(self.num_envs, self.n_peds).max(axis=1)
+
+    def _env_risk(self) -> np.ndarray:
+        # K = 1: the pedestrian's risk (for K > 1 the issue asks for P(at least one))
+        return self._s["risk"].reshape(self.num_envs, self.n_peds)[:, 0].copy()
+
+    def _observe(self) -> np.ndarray:
+        """HRCrossingEnv._observe for every env (pedestrian 0 of each env)."""
+        s, w, k = self._s, self.world, self.n_peds
+        first = slice(0, None, k)
+        phr, xr, yr = s["phr"][first], s["xr"][first], s["yr"][first]
+        phh, xh, yh, vh = s["phh"][first], s["xh"][first], s["yh"][first], s["vh"][first]
+        R, rc, oc = w.robots, self.config.robot, self.config.observation
+        c, sn = np.cos(phr), np.sin(phr)
+        inv_d, inv_v = self._inv_d, self._inv_v
+        gx, gy = R.goal_x - xr, R.goal_y - yr
+        gd = np.hypot(gx, gy)
+        far = gd > 1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gc = np.where(far, (c * gx + sn * gy) / gd, 1.0)
+            gs = np.where(far, (-sn * gx + c * gy) / gd, 0.0)
+        dx, dy = xh - xr, yh - yr
+        v = R.v
+        rvx = vh * np.cos(phh) - v * c
+        rvy = vh * np.sin(phh) - v * sn
+        cols = [gd * inv_d, gc, gs, v / rc.max_v, R.omega / rc.max_omega,
+                (c * dx + sn * dy) * inv_d, (-sn * dx + c * dy) * inv_d,
+                (c * rvx + sn * rvy) * inv_v, (-sn * rvx + c * rvy) * inv_v]
+        obs = np.stack(cols, axis=-1)
+        if oc.observe_crossing:
+            feats = crossing_features_batch(
+                s["valid"][first], s["xc"][first], s["yc"][first], s["pxx"][first],
+                s["pxy"][first], s["pyy"][first], s["s_r"][first], s["s_h"][first],
+                s["t_r"][first], s["t_h"][first], self._env_risk(), xr, yr, c, sn, inv_d,
+                self._inv_t, oc.std_scale, oc.crossing_covariance)
+            obs = np.concatenate([obs, feats], axis=-1)
+        obs = obs.astype(np.float32)
+        return obs.clip(-1.0, 1.0, out=obs)
+
+    def _info(self, terms: dict, mask: np.ndarray) -> dict:
+        """HRCrossingEnv._info for every env, as arrays with Gymnasium's ``_key`` masks."""
+        s, w, k = self._s, self.world, self.n_peds
+        first = slice(0, None, k)
+        R, P = w.robots, w.peds
+        risk = self._env_risk()
+        collided = R.collided.copy()
+        sep = w.separation[:, 0]
+        np.minimum(self._min_sep, sep, out=self._min_sep)
+        pxy = s["pxy"][first]
+        info = {
+            "cost": risk,
+            "costs": {
+                "risk": risk.copy(),
+                "collision": collided.astype(np.float64),
+                "discomfort": np.where(sep + self._radius_sum < self.config.discomfort_distance,
+                                       1.0, 0.0),
+            },
+            "rewards": terms,
+            "is_success": self._success.copy(),
+            "collision": collided,
+            "crossing": {
+                "mean": np.stack((s["xc"][first], s["yc"][first]), axis=-1),
+                "cov": np.stack((s["pxx"][first], pxy, pxy, s["pyy"][first]),
+                                axis=-1).reshape(-1, 2, 2),
+                "valid": s["valid"][first].copy(),
+                "s_robot": s["s_r"][first].copy(), "s_human": s["s_h"][first].copy(),
+                "t_robot": s["t_r"][first].copy(), "t_human": s["t_h"][first].copy(),
+            },
+            "pedestrian": {
+                "true": np.stack((P.x[:, 0], P.y[:, 0], w.ped_heading[:, 0],
+                                  np.hypot(P.vx[:, 0], P.vy[:, 0])), axis=-1),
+                "estimate": np.stack((s["xh"][first], s["yh"][first], s["phh"][first],
+                                      s["vh"][first]), axis=-1),
+            },
+            "robot": np.stack((R.x, R.y, w.robot_theta, R.v), axis=-1),
+            "separation": sep.copy(),
+            "min_separation": self._min_sep.copy(),
+        }
+        return _masked_info(info, mask)
+
+
+def _unmasked(info: dict) -> dict:
+    return {k: _unmasked(v) if isinstance(v, dict) else v for k, v in info.items()
+            if not k.startswith("_")}
+
+
+def _overwrite_rows(info: dict, fresh: dict, ids: np.ndarray) -> None:
+    """Rows ``ids`` of every array of ``info`` from ``fresh`` (same keys, nested)."""
+    for key, value in fresh.items():
+        if key.startswith("_"):
+            continue
+        if isinstance(value, dict):
+            _overwrite_rows(info[key], value, ids)
+        else:
+            info[key][ids] = value[ids]
