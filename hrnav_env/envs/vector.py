@@ -178,7 +178,7 @@ class HRCrossingVectorEnv(VectorEnv):
         specs = self.world.reset(ids, seeds=seed, scenario=scenario)
         self._start(ids, specs)
         obs = self._observe()
-        info = self._info(self._zero_terms(), np.ones(self.num_envs, bool))
+        info = self._info(self._zero_terms(), np.ones(self.num_envs, bool), reset=True)
         if mask is not None:
             info = _masked_info(_unmasked(info), mask)
         info["scenario"] = self._specs.copy()
@@ -242,7 +242,7 @@ class HRCrossingVectorEnv(VectorEnv):
             self._start(ids, specs)
             fresh_obs = self._observe()
             obs[ids] = fresh_obs[ids]
-            fresh = self._info(self._zero_terms(), everyone)
+            fresh = self._info(self._zero_terms(), everyone, reset=True)
             _overwrite_rows(info, fresh, ids)
             info["scenario"] = self._specs.copy()
             info["_scenario"] = done.copy()
@@ -295,8 +295,12 @@ class HRCrossingVectorEnv(VectorEnv):
 
     def _bad_row(self, actions, arr) -> None:
         n = self.num_envs
-        if arr is not None and arr.ndim >= 1 and len(arr) == n:
-            rows = arr if arr.dtype != object or arr.ndim > 1 else list(actions)
+        rows = None
+        if isinstance(actions, (list, tuple)) and len(actions) == n:
+            rows = actions
+        elif arr is not None and arr.ndim >= 1 and len(arr) == n:
+            rows = arr
+        if rows is not None:
             for i in range(n):
                 try:
                     row = np.asarray(rows[i])
@@ -489,12 +493,16 @@ class HRCrossingVectorEnv(VectorEnv):
         obs = obs.astype(np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
 
-    def _info(self, terms: dict, mask: np.ndarray) -> dict:
-        """HRCrossingEnv._info for every env, as arrays with Gymnasium's ``_key`` masks."""
+    def _info(self, terms: dict, mask: np.ndarray, reset: bool = False) -> dict:
+        """HRCrossingEnv._info for every env, as arrays with Gymnasium's ``_key`` masks.
+
+        ``reset``: the info of a reset, whose cost is 0 as the single env's (no step has
+        been taken; the observation's ``risk`` entry still shows the standing robot's).
+        """
         s, w, k = self._s, self.world, self.n_peds
         first = slice(0, None, k)
         R, P = w.robots, w.peds
-        risk = self._env_risk()
+        risk = np.zeros(self.num_envs) if reset else self._env_risk()
         collided = R.collided.copy()
         sep = w.separation[:, 0]
         np.minimum(self._min_sep, sep, out=self._min_sep)
