@@ -1,0 +1,94 @@
+"""Speed of the native vector env (:class:`hrnav_env.envs.HRCrossingVectorEnv`) against
+Gymnasium's ``CartPoleVectorEnv`` and the single ``HRCrossing-v0`` env, in one run.
+
+    python benchmarks/bench_vector_env.py           # N = 1, 16, 256, 1024
+    python benchmarks/bench_vector_env.py --quick   # fewer and shorter blocks
+
+Each row is the median time per *env-step* (one control step of one env, with its
+SAME_STEP autoresets) of ``HRCrossingVectorEnv.step`` under GoToGoal-like actions (full
+speed, a mild turn), the same for ``CartPoleVectorEnv.step`` (random actions) at the
+same N, and the ratio of the single env's time per step (``gym.make``, same actions,
+reset when an episode ends) to the vector env's: the speed-up in env-steps per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from _timing import median_per_call
+from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
+from hrnav_env.envs import HRCrossingVectorEnv
+
+SIZES = (1, 16, 256, 1024)
+#: Env-steps timed per block (at least a few calls) and blocks per measurement.
+FULL = (20_000, 5)
+QUICK = (1_000, 3)
+
+
+def _calls(n: int, env_steps: int) -> int:
+    return max(3, env_steps // n)
+
+
+def time_vector(n: int, env_steps: int, repeats: int) -> float:
+    env = HRCrossingVectorEnv(num_envs=n)
+    env.reset(seed=0)
+    actions = np.tile(np.float32([1.0, 0.2]), (n, 1))
+    return median_per_call(lambda: env.step(actions), _calls(n, env_steps), repeats) / n
+
+
+def time_cartpole(n: int, env_steps: int, repeats: int) -> float:
+    env = CartPoleVectorEnv(num_envs=n)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 2, (64, n))
+    state = {"i": 0}
+
+    def step():
+        state["i"] = (state["i"] + 1) & 63
+        env.step(actions[state["i"]])
+
+    out = median_per_call(step, _calls(n, env_steps), repeats) / n
+    env.close()
+    return out
+
+
+def time_single(env_steps: int, repeats: int) -> float:
+    env = gym.make("HRCrossing-v0")
+    env.reset(seed=0)
+    action = np.float32([1.0, 0.2])
+
+    def step():
+        _, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            env.reset()
+
+    return median_per_call(step, env_steps, repeats)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer calls, few repeats")
+    args = parser.parse_args(argv)
+    env_steps, repeats = QUICK if args.quick else FULL
+    t_single = time_single(max(200, env_steps // 10), repeats)
+    print(f"{'what':<28} {'N':>5} {'us / env-step':>14} {'steps/s':>10} "
+          f"{'CartPoleVec us':>15} {'/ CartPoleVec':>14} {'vs single':>10}")
+    print(f"{'HRCrossing-v0 (single env)':<28} {1:>5} {t_single * 1e6:>14.3f} "
+          f"{1 / t_single:>10.0f} {'':>15} {'':>14} {'1.0x':>10}")
+    for n in SIZES:
+        t_cart = time_cartpole(n, env_steps, repeats)
+        t = time_vector(n, env_steps, repeats)
+        print(f"{'HRCrossingVectorEnv':<28} {n:>5} {t * 1e6:>14.3f} {1 / t:>10.0f} "
+              f"{t_cart * 1e6:>15.3f} {t / t_cart:>13.1f}x {t_single / t:>9.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
