@@ -1,0 +1,115 @@
+"""Stable-Baselines3 ``VecEnv`` view of :class:`~hrnav_env.envs.vector.HRCrossingVectorEnv`.
+
+SB3 trains on its own ``VecEnv`` API: ``step_wait`` returns ``(obs, rewards, dones,
+infos)`` with ``infos`` a list of one dict per env, and an env whose episode ended has
+been reset already (the same-step autoreset the vector env does). For an ended env the
+dict is the ending step's (from ``final_info``) with ``terminal_observation`` (the
+ending observation) and ``TimeLimit.truncated`` (truncated by the time limit and not
+terminated), as SB3's ``DummyVecEnv`` gives them; every dict carries ``cost``,
+``costs``, ``is_success`` and ``collision``.
+
+stable-baselines3 is an optional dependency (the ``train`` extra): it is imported when
+:func:`sb3_vec_env` is first called, not with this module.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from .vector import HRCrossingVectorEnv
+
+#: info keys copied into every per-env dict (nested dicts copied entry by entry)
+INFO_KEYS = ("cost", "costs", "is_success", "collision", "separation", "min_separation")
+
+
+def _row(info: dict, i: int) -> dict:
+    out = {}
+    for key in INFO_KEYS:
+        value = info[key]
+        if isinstance(value, dict):
+            out[key] = {k: v[i].item() for k, v in value.items() if not k.startswith("_")}
+        else:
+            out[key] = value[i].item()
+    return out
+
+
+@lru_cache(maxsize=1)
+def _adapter_class():
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    class HRCrossingSB3VecEnv(VecEnv):
+        """SB3 ``VecEnv`` over one :class:`HRCrossingVectorEnv` (module docstring)."""
+
+        def __init__(self, venv: HRCrossingVectorEnv):
+            self.venv = venv
+            self._actions = None
+            super().__init__(venv.num_envs, venv.single_observation_space,
+                             venv.single_action_space)
+
+        def reset(self):
+            # SB3's seed(s) sets seeds s, s + 1, ...: the vector env's own rule from s
+            seed = self._seeds[0]
+            options = self._options[0] or None
+            obs, info = self.venv.reset(seed=seed, options=options)
+            self._reset_seeds()
+            self._reset_options()
+            self.reset_infos = [_row(info, i) for i in range(self.num_envs)]
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = actions
+
+        def step_wait(self):
+            obs, rew, term, trunc, info = self.venv.step(self._actions)
+            infos = [_row(info, i) for i in range(self.num_envs)]
+            done = term | trunc
+            if done.any():
+                final = info["final_info"]
+                for i in np.flatnonzero(done).tolist():
+                    d = _row(final, i)
+                    d["terminal_observation"] = info["final_obs"][i]
+                    d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+                    infos[i] = d
+            return obs, rew.astype(np.float32), done, infos
+
+        def close(self) -> None:
+            self.venv.close()
+
+        def _indices(self, indices) -> list[int]:
+            if indices is None:
+                return list(range(self.num_envs))
+            if isinstance(indices, int):
+                return [indices]
+            return list(indices)
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            # one vector env holds every env: its attribute stands for each of them
+            return [getattr(self.venv, attr_name)] * len(self._indices(indices))
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            setattr(self.venv, attr_name, value)
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+            return [result] * len(self._indices(indices))
+
+        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+            return [False] * len(self._indices(indices))
+
+    return HRCrossingSB3VecEnv
+
+
+def sb3_vec_env(venv: HRCrossingVectorEnv | None = None, num_envs: int = 1, **kwargs):
+    """An SB3 ``VecEnv`` over ``venv``, or over a new ``HRCrossingVectorEnv(num_envs,
+    **kwargs)`` (config overrides as for ``gym.make``). Needs stable-baselines3."""
+    if venv is None:
+        venv = HRCrossingVectorEnv(num_envs=num_envs, **kwargs)
+    elif kwargs or num_envs != 1:
+        raise ValueError("pass either venv or num_envs/config overrides, not both")
+    venv = getattr(venv, "unwrapped", venv)
+    if not isinstance(venv, HRCrossingVectorEnv):
+        raise ValueError(f"venv must be an HRCrossingVectorEnv; got {type(venv).__name__}")
+    return _adapter_class()(venv)
