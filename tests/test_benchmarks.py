@@ -17,6 +17,7 @@ SCRIPTS = {
     "bench_env.py": (None, "step / CartPole"),
     "bench_world.py": (None, "World.step (ou_walker"),
     "bench_batch_world.py": (None, "/ CartPoleVec"),
+    "bench_vector_env.py": ("gymnasium", "/ CartPoleVec"),
 }
 
 
