@@ -120,9 +120,16 @@ def test_ou_chord_variance_matches_simulated_walks():
     assert ou_chord_variance(1e-5, sigma, tau) == pytest.approx(2 * sigma**2 * 1e-5 / 3,
                                                                 rel=1e-3)
     assert ou_chord_variance(1e4, sigma, tau) == pytest.approx(sigma**2, rel=1e-3)
-    # the series and the closed form agree where they meet
-    assert ou_chord_variance(0.999e-3, 1.0, 1.0) == pytest.approx(
-        ou_chord_variance(1.001e-3, 1.0, 1.0), rel=5e-3)
+    # the series and the closed form agree where they meet (x = 0.5), and the series keeps
+    # full precision where the closed form cancels: an exact-rational reference at x = 0.01
+    assert ou_chord_variance(0.5 - 1e-9, 1.0, 1.0) == pytest.approx(
+        ou_chord_variance(0.5 + 1e-9, 1.0, 1.0), rel=1e-8)
+    from fractions import Fraction
+
+    x = Fraction(1, 100)
+    ex = sum((-x) ** n / math.factorial(n) for n in range(40))
+    exact = 1 + 2 * (x - 1 + ex) / (x * x) - 2 * (1 - ex) / x
+    assert ou_chord_variance(0.01, 1.0, 1.0) == pytest.approx(float(exact), rel=1e-14)
 
 
 def test_time_to_crossing_is_the_pedestrians_distance_over_its_speed():

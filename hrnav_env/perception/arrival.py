@@ -50,13 +50,25 @@ def ou_chord_variance(t: float, sigma: float, tau: float) -> float:
     """
     if t <= 0.0 or sigma == 0.0:
         return 0.0
-    x = t / tau
-    if x < 1e-3:  # series: the closed form cancels catastrophically for small x
-        f = x * (2.0 / 3.0 - x * (0.25 - x / 15.0))
-    else:
-        ex = math.exp(-x)
-        f = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
-    return sigma * sigma * f
+    return sigma * sigma * _chord_factor(t / tau)
+
+
+#: Below this ``x = t / tau`` the chord factor is summed as its Taylor series: the closed
+#: form cancels like ``eps / x`` there (1e-13 at 0.01).
+_SERIES_BELOW = 0.5
+#: Series terms ``2 (-1)^(k+1) (k+1) / (k+2)!``, k = 1.., enough for x < 0.5 to rounding.
+_SERIES = tuple(2.0 * (-1) ** (k + 1) * (k + 1) / math.factorial(k + 2) for k in range(1, 19))
+
+
+def _chord_factor(x: float) -> float:
+    """``Var / sigma^2`` of the module docstring for ``x = t / tau > 0``."""
+    if x < _SERIES_BELOW:
+        f = 0.0
+        for c in reversed(_SERIES):  # Horner: x (c1 + x (c2 + ...))
+            f = x * (c + f)
+        return f
+    ex = math.exp(-x)
+    return 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
 
 
 def grown_heading_variances(t: float, robot_heading_var: float, human_heading_var: float,
@@ -96,24 +108,19 @@ def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human
 # The same formulas on numpy arrays (leading axes broadcast), for the vector environment;
 # tests/test_risk_batch.py ties each to its scalar function above.
 
-_exp = np.frompyfunc(math.exp, 1, 1)
 
 def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     """:func:`ou_chord_variance` elementwise (``t``, ``sigma``, ``tau`` broadcast)."""
     t, sigma, tau = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
                                           for a in (t, sigma, tau)))
     x = t / tau
-    ex = np.exp(-x)
-    # the closed form cancels like 1 / x^2: for small x, numpy's exp (which may differ from
-    # libm's in the last bit) would move the result by up to 1e-10; math.exp there keeps
-    # the scalar's numbers
-    near = (x >= 1e-3) & (x < 0.1)
-    if near.any():
-        ex[near] = _exp(-x[near]).astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):  # x = 0 takes the series
+    series = np.zeros_like(x)
+    for c in reversed(_SERIES):  # the scalar's Horner sum, elementwise
+        series = x * (c + series)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ex = np.exp(-x)
         closed = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
-    series = x * (2.0 / 3.0 - x * (0.25 - x / 15.0))
-    f = np.where(x < 1e-3, series, closed)
+    f = np.where(x < _SERIES_BELOW, series, closed)
     return np.where((t <= 0.0) | (sigma == 0.0), 0.0, sigma * sigma * f)
 
 
