@@ -35,3 +35,23 @@ def median_time(fn: Callable[[], object], repeats: int, min_time: float = 0.05) 
 def per_call(fn: Callable[[], object], n: int, block: int = 50) -> float:
     """Median seconds of ``fn()`` over ``n`` calls, timed in blocks of ``block``."""
     return median_per_call(fn, block, max(1, n // block))
+
+
+def cartpole_vector_step(n: int, calls: int, repeats: int) -> float:
+    """Median seconds per env-step of gymnasium's native ``CartPoleVectorEnv`` with ``n``
+    envs (the reference the batched benchmarks quote ratios against)."""
+    import numpy as np
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    env = CartPoleVectorEnv(num_envs=n)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 2, (64, n))
+    state = {"i": 0}
+
+    def step():
+        state["i"] = (state["i"] + 1) & 63
+        env.step(actions[state["i"]])
+
+    out = median_per_call(step, calls, repeats) / n
+    env.close()
+    return out

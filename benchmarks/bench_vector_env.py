@@ -21,8 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from _timing import median_per_call
-from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+from _timing import cartpole_vector_step, median_per_call
 
 import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
 from hrnav_env.envs import HRCrossingVectorEnv
@@ -45,18 +44,7 @@ def time_vector(n: int, env_steps: int, repeats: int) -> float:
 
 
 def time_cartpole(n: int, env_steps: int, repeats: int) -> float:
-    env = CartPoleVectorEnv(num_envs=n)
-    env.reset(seed=0)
-    actions = np.random.default_rng(0).integers(0, 2, (64, n))
-    state = {"i": 0}
-
-    def step():
-        state["i"] = (state["i"] + 1) & 63
-        env.step(actions[state["i"]])
-
-    out = median_per_call(step, _calls(n, env_steps), repeats) / n
-    env.close()
-    return out
+    return cartpole_vector_step(n, _calls(n, env_steps), repeats)
 
 
 def time_single(env_steps: int, repeats: int) -> float:

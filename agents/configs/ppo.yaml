@@ -58,11 +58,13 @@ lagrangian:
   <<: *ppo
   env_kwargs: {}
   # Target mean episode cost (sum over an episode of the per-step risk in [0, 1]) of the
-  # training episodes. For scale (500 evaluation episodes): GoToGoal 18.8, the naive PPO
-  # 4.9-11.9 (2M / 600k steps), risk_aware (cost_lambda 1.0) 0.14. The final policy is
-  # evaluated deterministically on other seeds, which can land a little above the
-  # training average (the multiplier oscillates around the budget).
-  cost_budget: 0.3
+  # training episodes. For scale, with the calibrated arrival-time cost (500 evaluation
+  # episodes): GoToGoal 15.9, the naive PPO 2.65, risk_aware (cost_lambda 1.0) 0.33. With
+  # the earlier cost a budget of 0.3 was right; with the calibrated one it drove lambda to
+  # 5.1 and the policy to 13.3 s to the goal (risk_aware: 8.2 s), so the budget is 0.5.
+  # The final policy is evaluated deterministically on other seeds, which can land a
+  # little above the training average (the multiplier oscillates around the budget).
+  cost_budget: 0.5
   lambda_init: 1.0       # start at the risk_aware weight; the dual ascent then adapts it
   # multiplier change per unit of episode-cost excess, per rollout (~20 episodes). 0.05
   # overshot early (lambda ~3.6) and then oscillated around the budget; the final policy

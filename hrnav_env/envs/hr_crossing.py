@@ -19,9 +19,9 @@ from gymnasium.error import ResetNeeded
 from .._validate import check_action, show
 from ..core import fastpath
 from ..core.estimate import _sigma_params, estimate_crossing
-from ..core.kalman import AgentTracker
 from ..core.sigma_points import point_weights
 from ..perception.arrival import grown_heading_variances, time_to_crossing
+from ..perception.tracking import tracker_from_config
 from ..safety.risk import ConflictRisk, arrival_risk, passing_risk, robot_arrival
 from ..world.world import World
 from . import observation as _observation_module
@@ -108,18 +108,7 @@ class HRCrossingEnv(gym.Env):
             self._sigma_weights = {k: point_weights(k, **sp) for k in range(1, 7)}
         else:
             self._sigma_weights = None
-        self._tracker = None
-        if est.tracker == "ukf":
-            self._tracker = AgentTracker(
-                heading_std_meas=max(cfg.sensor.heading_std, 1e-6),
-                position_std_meas=max(cfg.sensor.position_std, 1e-6),
-                heading_walk_std=est.tracker_heading_rate_std,
-                speed_walk_std=est.tracker_speed_rate_std,
-                # prior on the unmeasured speed: the spread of the walking speeds the
-                # pedestrians are drawn from (uniform over speed_range), around its middle
-                speed_std0=max((cfg.pedestrian.speed_range[1] - cfg.pedestrian.speed_range[0])
-                               / math.sqrt(12.0), 0.05),
-            )
+        self._tracker = tracker_from_config(cfg)
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
         self._radius_sum = r.radius + cfg.pedestrian.radius

@@ -67,8 +67,8 @@ from gymnasium.vector.utils import batch_space
 from .. import MAX_EPISODE_STEPS
 from .._validate import check_integer, show
 from ..core.estimate import estimate_crossing
-from ..core.kalman import AgentTracker
 from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
+from ..perception.tracking import tracker_from_config
 from ..safety.risk import (
     ConflictRisk,
     arrival_risk_batch,
@@ -130,17 +130,8 @@ class HRCrossingVectorEnv(VectorEnv):
         est = cfg.estimator
         self._method = est.uncertainty
         self._method_params = dict(est.method_params)
-        self._tracker = None
-        if est.tracker == "ukf":
-            # the single env's tracker settings (HRCrossingEnv.__init__)
-            self._tracker = AgentTracker(
-                heading_std_meas=max(cfg.sensor.heading_std, 1e-6),
-                position_std_meas=max(cfg.sensor.position_std, 1e-6),
-                heading_walk_std=est.tracker_heading_rate_std,
-                speed_walk_std=est.tracker_speed_rate_std,
-                speed_std0=max((cfg.pedestrian.speed_range[1] - cfg.pedestrian.speed_range[0])
-                               / math.sqrt(12.0), 0.05),
-            )
+        self._tracker = tracker_from_config(cfg)
+        if self._tracker is not None:
             t = self._tracker
             self._p0 = np.diag([t.heading_std_meas ** 2, t.position_std_meas ** 2,
                                 t.position_std_meas ** 2, t.speed_std0 ** 2])
