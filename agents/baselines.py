@@ -30,8 +30,9 @@ Baselines
     other and the robot is within ``horizon`` seconds of it.
 :class:`RiskYield`
     Uses mean *and* covariance through the risk entry (``obs[19]``, the probability that
-    both occupy the crossing together): full speed below ``risk_low``, stop above
-    ``risk_high``, linear in between; optionally turns to pass behind the pedestrian.
+    the bodies come within the risk margin, :mod:`hrnav_env.safety.risk`): full speed
+    below ``risk_low``, stop above ``risk_high``, linear in between; optionally turns to
+    pass behind the pedestrian.
 
 Tuning
 ------
@@ -299,8 +300,8 @@ class TTCYield(_Yielding):
 class RiskYield(_Yielding):
     """Yield on the collision risk of the crossing *distribution* (needs the full 20 entries).
 
-    The risk ``r = obs[19]`` (probability that both agents occupy the crossing together,
-    from its mean *and* covariance, at the robot's current speed) sets the speed fraction
+    The risk ``r = obs[19]`` (probability that the bodies come within the risk margin,
+    from its mean *and* covariance, at the robot's current command) sets the speed fraction
     ``f = 1`` for ``r <= risk_low``, ``0`` (stop) for ``r >= risk_high``, linear in between;
     ``a_v = 2 f - 1``. Since the risk is evaluated at the current speed, this is a feedback
     on speed: the robot slows until the predicted overlap is unlikely and speeds up again
