@@ -187,6 +187,56 @@ def test_reset_of_a_subset_leaves_other_envs_alone():
         assert arr_a[1] != arr_b[1]
 
 
+def test_sensing_some_envs_draws_only_from_their_streams():
+    """measure_pedestrians / robot_estimate with env_ids: each listed env gets the next
+    draws of its own stream (World's sequence, across noise blocks), in the order listed,
+    and the unlisted envs' streams do not move."""
+    seeds = [5, 6, 7]
+    worlds = []
+    for s in seeds:
+        w = World()
+        w.reset(np.random.default_rng(s))
+        worlds.append(w)
+    batch = BatchWorld(3)
+    batch.reset(seeds=seeds)
+    for t in range(30):  # 30 x 6 normals: several of World's 64-normal blocks
+        got = [*batch.measure_pedestrians(env_ids=[1])[0, 0], *batch.robot_estimate(env_ids=[1])[0]]
+        ref = [*worlds[1].measure_pedestrian(), *worlds[1].robot_estimate()]
+        np.testing.assert_allclose(got, ref, rtol=0, atol=TOL, err_msg=f"call {t}")
+    # listed out of order: rows follow env_ids
+    two = batch.robot_estimate(env_ids=np.array([2, 0]))
+    np.testing.assert_allclose(two, [worlds[2].robot_estimate(), worlds[0].robot_estimate()],
+                               rtol=0, atol=TOL)
+    # all envs: each continues its own stream
+    ref = np.array([w.measure_pedestrian() for w in worlds])
+    np.testing.assert_allclose(batch.measure_pedestrians()[:, 0], ref, rtol=0, atol=TOL)
+    assert batch.measure_pedestrians(env_ids=[]).shape == (0, 1, 3)
+    # explicit generators: one per listed env
+    g = [np.random.default_rng(3)]
+    z = batch.robot_estimate(rngs=g, env_ids=[2])
+    assert z.shape == (1, 3)
+    np.testing.assert_allclose(z[0], worlds[2].robot_estimate(np.random.default_rng(3)),
+                               rtol=0, atol=TOL)
+
+
+def test_bad_sensing_arguments():
+    batch = BatchWorld(3)
+    batch.reset(seeds=0)
+    for bad in ([3], [1, 1], [-1], [0.5], "0", [[0]]):
+        with pytest.raises(ValueError, match="env_ids must be a sequence of distinct integers"):
+            batch.measure_pedestrians(env_ids=bad)
+        with pytest.raises(ValueError, match="env_ids must be a sequence of distinct integers"):
+            batch.robot_estimate(env_ids=bad)
+    g = np.random.default_rng(0)
+    with pytest.raises(ValueError, match=r"rngs must be None or 2 numpy.random.Generator "
+                                         r"objects \(one per env in env_ids\)"):
+        batch.robot_estimate(rngs=[g], env_ids=[0, 1])
+    with pytest.raises(ValueError, match=r"rngs must be None or 3 .*\(one per env\)"):
+        batch.measure_pedestrians(rngs=[g, g])
+    with pytest.raises(ValueError, match="rngs must be None"):
+        batch.measure_pedestrians(rngs=g)
+
+
 def test_no_cross_env_contacts_at_the_same_local_position():
     # envs 0 and 1 start the same head-on encounter; env 1 also gets a second copy of
     # env 0's robot position in its own tile, so the two tiles' bodies sit at the same

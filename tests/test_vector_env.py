@@ -283,3 +283,104 @@ def test_go_to_goal_statistics_match_the_single_env():
           f"single {len_s.mean():.1f} vector {len_v.mean():.1f} t={t:.2f}")
     assert 0.0 < pool < 1.0  # the test has power: both outcomes occur
     assert abs(z) < 3.0 and abs(t) < 3.0
+
+
+class _SingleEnvs:
+    """N single envs, env i reset with seed s + i and then with ``reset()`` (no seed: its
+    np_random continues) whenever its episode ends: what SAME_STEP autoreset does."""
+
+    def __init__(self, n, seed, **kw):
+        self.envs = [gym.make("HRCrossing-v0", **kw) for _ in range(n)]
+        self.obs = [e.reset(seed=seed + i)[0] for i, e in enumerate(self.envs)]
+
+    def step(self, actions):
+        out = []
+        for i, (env, a) in enumerate(zip(self.envs, actions, strict=True)):
+            obs, r, term, trunc, info = env.step(a)
+            final = None
+            if term or trunc:
+                final = obs
+                obs, _ = env.reset()
+            self.obs[i] = obs
+            out.append((obs, r, term, trunc, info, final))
+        return out
+
+
+def _same_step(vec_step, single, i, where, derived_tol=1e-9):
+    """Env i's step of the vector env equals the single env's: the trajectory and the
+    tracker's estimate to 1e-9, the crossing mean and the cost to ``derived_tol``."""
+    o1, r1, te1, tr1, i1 = vec_step
+    o2, r2, te2, tr2, i2, final = single
+    assert (te1[i], tr1[i]) == (te2, tr2), where
+    # the ending step's values: the vector env's final_info row, the single env's info
+    fi = i1["final_info"] if te2 or tr2 else i1
+    assert abs(r1[i] - r2) < 1e-9, where
+    assert abs(fi["cost"][i] - i2["cost"]) < derived_tol, where
+    for key in ("robot", "separation"):
+        np.testing.assert_allclose(fi[key][i], i2[key], rtol=0, atol=1e-9, err_msg=where)
+    for key in ("true", "estimate"):
+        np.testing.assert_allclose(fi["pedestrian"][key][i], i2["pedestrian"][key], rtol=0,
+                                   atol=1e-9, err_msg=where)
+    np.testing.assert_allclose(fi["crossing"]["mean"][i], i2["crossing"]["mean"], rtol=0,
+                               atol=derived_tol, err_msg=where)
+    if final is not None:
+        np.testing.assert_allclose(i1["final_obs"][i], final, rtol=0, atol=1e-6,
+                                   err_msg=where)
+    np.testing.assert_allclose(o1[i], o2, rtol=0, atol=1e-6, err_msg=where)
+
+
+# the batched sigma-point estimate differs from the scalar one by up to ~2e-9 in the
+# crossing mean from the very first step (a difference of the two kernels, not of the
+# noise streams); the linearization agrees to ~2e-11
+SIGMA_POINT_TOL = 5e-9
+
+
+@pytest.mark.parametrize(("kw", "derived_tol"),
+                         [({}, SIGMA_POINT_TOL),
+                          ({"tracker": "none", "uncertainty": "linearization"}, 1e-9)],
+                         ids=["default", "no-tracker"])
+def test_every_episode_equals_the_single_envs_across_staggered_autoresets(kw, derived_tol):
+    """Env i's k-th episode (not only its first) is the single env's k-th episode after
+    reset(seed=s + i), reset(), reset(), ...: an autoreset of one env draws no noise from
+    the others' streams."""
+    n, seed, episodes = 4, 70, 3
+    vec, single = _vec(n, **kw), _SingleEnvs(n, seed, **kw)
+    max_omega = vec.unwrapped.config.robot.max_omega
+    obs, _ = vec.reset(seed=seed)
+    np.testing.assert_allclose(obs, np.array(single.obs), rtol=0, atol=1e-6)
+    rng = np.random.default_rng(1)
+    ended = np.zeros(n, int)
+    staggered = False
+    for t in range(3000):
+        a = _go_to_goal(obs, max_omega)
+        a[:, 1] += rng.normal(0, 0.3, n).astype(np.float32)
+        step = vec.step(a)
+        rows = single.step(a)
+        for i in range(n):
+            _same_step(step, rows[i], i, f"env {i}, episode {ended[i]}, step {t}",
+                       derived_tol)
+        obs, done = step[0], step[2] | step[3]
+        staggered |= bool(done.any() and not done.all())
+        ended += done
+        if ended.min() >= episodes:
+            break
+    else:
+        pytest.fail(f"episodes ended per env: {ended}")
+    assert staggered  # some env was reset while the others ran on
+
+
+def test_reset_mask_leaves_the_other_envs_streams_alone():
+    """A partial reset() (reset_mask) draws no noise from the envs it does not reset: env 0
+    runs on as the single env that was never interrupted."""
+    n, seed = 3, 11
+    vec, single = _vec(n), _SingleEnvs(n, seed)
+    single.envs[1].reset(seed=500)
+    single.envs[2].reset(seed=501)
+    stop = np.tile(np.float32([-1.0, 0.0]), (n, 1))
+    vec.reset(seed=seed)
+    vec.reset(seed=500, options={"reset_mask": np.array([False, True, True])})
+    for t in range(40):
+        step = vec.step(stop)
+        rows = single.step(stop)
+        for i in range(n):
+            _same_step(step, rows[i], i, f"env {i}, step {t}", SIGMA_POINT_TOL)

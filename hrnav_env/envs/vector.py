@@ -43,13 +43,14 @@ array of :class:`~hrnav_env.world.ScenarioSpec`, masked to the envs that were re
 
 **Seeding** ``reset(seed=s)`` starts env ``i`` from ``np.random.default_rng(s + i)``, the
 generator the single env's ``reset(seed=s + i)`` gets (Gymnasium's rule for vector envs),
-so the same seed gives the same streams. Until an env's first autoreset its episode is
-the single env's to rounding. Later episodes continue each env's generator, as the
-single env's do, but the measurement noise of an autoreset is drawn for all envs at once
-(:class:`BatchWorld` has no per-env draw), so the other envs' noise streams skip those
-draws: still independent normals and still reproducible per seed, no longer bit for bit
-the single env's. ``options={"reset_mask": mask}`` resets only the envs where the (N,)
-boolean ``mask`` is True; ``options={"scenario": name}`` draws that scenario.
+so the same seed gives the same streams. Later episodes (autoresets, and ``reset``
+without a seed) continue each env's generator, as the single env's ``reset()`` continues
+its ``np_random``, and a reset senses only the envs being reset (per-env draws of
+:class:`BatchWorld`), so every episode of env ``i`` is the one the single env plays after
+``reset(seed=s + i)`` and then ``reset()`` at each episode end, to rounding, however the
+envs' episode ends interleave. ``options={"reset_mask": mask}`` resets only the envs
+where the (N,) boolean ``mask`` is True; ``options={"scenario": name}`` draws that
+scenario.
 """
 
 from __future__ import annotations
@@ -320,10 +321,12 @@ class HRCrossingVectorEnv(VectorEnv):
         self._prev_goal_dist[ids] = w.robot_goal_distance[ids]
         self._min_sep[ids] = w.separation.min(axis=1)[ids]
         rows = (ids[:, None] * k + np.arange(k)).reshape(-1)
+        # sensing draws from the reset envs' noise streams only (World's order per env:
+        # the tracker's first measurement, then _sense's), never from the running envs'
         if self._tracker is not None:
-            z = w.measure_pedestrians().reshape(-1, 3)
+            z = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             self._init_tracker(rows, z)
-        self._sense(rows)
+        self._sense(ids)
 
     def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
         t, m = self._tracker, self.num_envs * self.n_peds
@@ -333,22 +336,23 @@ class HRCrossingVectorEnv(VectorEnv):
         # restart only ``rows``: the others re-enter with their own mean and covariance
         mean, cov = t.mean, t.cov
         z0, v0 = mean[:, :3].copy(), mean[:, 3].copy()
-        z0[rows], v0[rows] = z[rows], self._v0_prior
+        z0[rows], v0[rows] = z, self._v0_prior
         cov[rows] = self._p0
         t.initialize(z0, v0=v0, P0=cov)
 
-    def _sense(self, rows: np.ndarray | None) -> None:
-        """HRCrossingEnv._sense for the pedestrian rows ``rows`` (None: all)."""
+    def _sense(self, ids: np.ndarray | None) -> None:
+        """HRCrossingEnv._sense for the envs ``ids`` (None: all), drawing sensor noise
+        from those envs' streams only."""
         w, cfg, k = self.world, self.config, self.n_peds
-        pick = slice(None) if rows is None else rows
-        est_r = np.repeat(w.robot_estimate(), k, axis=0)[pick]
+        pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
+        est_r = np.repeat(w.robot_estimate(env_ids=ids), k, axis=0)
         if self._tracker is not None:
             hp, ph = self._tracker.heading_position_cov()
             hp, ph = hp[pick], ph[pick]
             mean, cov = self._tracker.mean, self._tracker.cov
             vh, var_v = mean[pick, 3], cov[pick, 3, 3]
         else:
-            hp = w.measure_pedestrians().reshape(-1, 3)[pick]
+            hp = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             ph = np.broadcast_to(self._sensor_cov, (len(hp), 3, 3)).copy()
             vh = np.hypot(w.peds.vx, w.peds.vy).reshape(-1)[pick]
             var_v = np.zeros(len(hp))

@@ -9,7 +9,9 @@ kept and continued by unseeded ones). From it, in this order, a reset draws:
 2. three raw 64-bit words that seed the env's private PCG64 *process-noise* generator
    exactly as ``World.reset_to`` does (128-bit state, odd increment);
 3. later, on demand, the *measurement noise*, in blocks of :data:`MEASURE_BLOCK` normals
-   (a block is replaced when a call needs more normals than it has left, like World's).
+   (a block is replaced when a call needs more normals than it has left, like World's);
+   a call may draw for some envs only (:meth:`MeasurementNoise.take`'s ``env_ids``), so
+   sensing the envs just reset leaves the others' streams untouched.
 
 The process stream is read row by row, one row of K normals per physics step (row 0 gives
 the stationary start offsets ``e_0``); for K = 1 that is World's stream of single normals.
@@ -89,14 +91,24 @@ class MeasurementNoise:
         self.rngs[i] = rng
         self.idx[i] = self.block
 
-    def take(self, count: int) -> np.ndarray:
-        """The next ``count`` normals of every env, shape ``(N, count)``."""
-        idx = self.idx
+    def take(self, count: int, env_ids: np.ndarray | None = None) -> np.ndarray:
+        """The next ``count`` normals of every env, shape ``(N, count)``, or of the envs
+        ``env_ids`` only (distinct indices, checked by the caller), shape
+        ``(len(env_ids), count)``: the other envs' streams are left where they are, so an
+        env's draws do not depend on which other envs were sensed (a reset's sensing)."""
+        if env_ids is None:
+            rows, idx = self._rows, self.idx
+        else:
+            rows = env_ids[:, None]
+            idx = self.idx[env_ids]
         full = idx + count > self.block
         if full.any():
-            for i in np.flatnonzero(full).tolist():
+            for j in np.flatnonzero(full).tolist():
+                i = int(rows[j, 0])
                 self.buf[i] = self.rngs[i].standard_normal(self.block)
-                idx[i] = 0
-        out = self.buf[self._rows, idx[:, None] + np.arange(count)]
+                idx[j] = 0
+        out = self.buf[rows, idx[:, None] + np.arange(count)]
         idx += count
+        if env_ids is not None:
+            self.idx[env_ids] = idx
         return out

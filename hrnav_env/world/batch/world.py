@@ -427,39 +427,56 @@ class BatchWorld:
 
     # ---------------------------------------------------------------- sensing
 
-    def _normals(self, count: int, rngs) -> np.ndarray:
+    def _normals(self, count: int, rngs, env_ids) -> tuple[np.ndarray, np.ndarray | None]:
+        """``count`` normals per sensed env and the sensed env ids (None: all envs)."""
+        ids = None if env_ids is None else self._env_ids(env_ids)
         if rngs is None:
-            return self._meas.take(count)
-        if len(rngs) != self.n_envs or not all(isinstance(g, np.random.Generator)
-                                               for g in rngs):
-            raise ValueError(f"rngs must be None or {self.n_envs} numpy.random.Generator "
-                             f"objects (one per env); got {show(rngs)}")
-        return np.stack([g.standard_normal(count) for g in rngs])
+            return self._meas.take(count, ids), ids
+        n = self.n_envs if ids is None else len(ids)
+        if (isinstance(rngs, (str, bytes)) or not isinstance(rngs, Sequence | np.ndarray)
+                or len(rngs) != n
+                or not all(isinstance(g, np.random.Generator) for g in rngs)):
+            which = "one per env" if ids is None else "one per env in env_ids"
+            raise ValueError(f"rngs must be None or {n} numpy.random.Generator objects "
+                             f"({which}); got {show(rngs)}")
+        if n == 0:
+            return np.empty((0, count)), ids
+        return np.stack([g.standard_normal(count) for g in rngs]).reshape(n, count), ids
 
-    def measure_pedestrians(self, rngs=None) -> np.ndarray:
+    def measure_pedestrians(self, rngs=None, env_ids=None) -> np.ndarray:
         """Noisy ``(phi_H, x_H, y_H)`` of every pedestrian, shape ``(N, K, 3)`` (rad, m, m):
         walking direction (wrapped to [-pi, pi]) and position plus Gaussian noise of
         ``SensorConfig`` stds. ``rngs`` None draws from each env's episode stream (World's
-        ``rng=None``); otherwise one generator per env, drawn from directly."""
-        n, k = self.n_envs, self.n_peds
-        z = self._normals(3 * k, rngs).reshape(n, k, 3)
+        ``rng=None``); otherwise one generator per env, drawn from directly.
+
+        ``env_ids`` (distinct env indices; default all) senses only those envs: the result
+        has one row per listed env, in that order, ``rngs`` (if given) one generator per
+        listed env, and the other envs' streams are not drawn from, so each env's noise is
+        the lone ``World``'s whichever envs are sensed together.
+        """
+        k = self.n_peds
+        z, ids = self._normals(3 * k, rngs, env_ids)
+        z = z.reshape(-1, k, 3)
         sc, P = self.sensor_config, self.peds
-        out = np.empty((n, k, 3))
-        out[..., 0] = wrap(P.heading + sc.heading_std * z[..., 0])
-        out[..., 1] = P.x + sc.position_std * z[..., 1]
-        out[..., 2] = P.y + sc.position_std * z[..., 2]
+        heading, x, y = ((P.heading, P.x, P.y) if ids is None else
+                         (P.heading[ids], P.x[ids], P.y[ids]))
+        out = np.empty(z.shape)
+        out[..., 0] = wrap(heading + sc.heading_std * z[..., 0])
+        out[..., 1] = x + sc.position_std * z[..., 1]
+        out[..., 2] = y + sc.position_std * z[..., 2]
         return out
 
-    def robot_estimate(self, rngs=None) -> np.ndarray:
+    def robot_estimate(self, rngs=None, env_ids=None) -> np.ndarray:
         """Noisy odometry ``(phi_R, x_R, y_R)`` of every robot, shape ``(N, 3)``: true pose
-        plus Gaussian noise of the ``RobotConfig.odom_*`` stds; ``rngs`` as in
-        :meth:`measure_pedestrians`."""
-        z = self._normals(3, rngs)
+        plus Gaussian noise of the ``RobotConfig.odom_*`` stds; ``rngs`` and ``env_ids`` as
+        in :meth:`measure_pedestrians` (one row per listed env)."""
+        z, ids = self._normals(3, rngs, env_ids)
         rc, R = self.robot_config, self.robots
-        out = np.empty((self.n_envs, 3))
-        out[:, 0] = wrap(R.angle + rc.odom_heading_std * z[:, 0])
-        out[:, 1] = R.x + rc.odom_position_std * z[:, 1]
-        out[:, 2] = R.y + rc.odom_position_std * z[:, 2]
+        angle, x, y = (R.angle, R.x, R.y) if ids is None else (R.angle[ids], R.x[ids], R.y[ids])
+        out = np.empty(z.shape)
+        out[:, 0] = wrap(angle + rc.odom_heading_std * z[:, 0])
+        out[:, 1] = x + rc.odom_position_std * z[:, 1]
+        out[:, 2] = y + rc.odom_position_std * z[:, 2]
         return out
 
     # ---------------------------------------------------------------- derived state
