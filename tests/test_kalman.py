@@ -468,3 +468,85 @@ def test_generic_functions_reject_bad_input():
         ukf_update(x, P, np.zeros(3), agent_hx, R, z_angles=("a",))
     with pytest.raises(ValueError, match="alpha"):
         ukf_update(x, P, np.zeros(3), agent_hx, R, alpha=-1.0)
+
+
+def _batch_after_steps(m=6, steps=4, seed=0):
+    rng = np.random.default_rng(seed)
+    trk = AgentTracker(**MEAS, **NOISE)
+    trk.initialize(rng.normal(0.0, 1.0, (m, 3)), v0=rng.uniform(0.5, 1.5, m))
+    for _ in range(steps):
+        trk.step(trk.mean[:, :3] + rng.normal(0.0, 0.05, (m, 3)), 0.1)
+    return trk, rng
+
+
+@pytest.mark.parametrize("with_p0", [False, True])
+def test_reinitialize_restarts_only_the_given_rows(with_p0):
+    trk, rng = _batch_after_steps()
+    mean0, cov0 = trk.mean, trk.cov
+    rows = np.array([4, 1])  # out of order: z0 row j goes to agent rows[j]
+    z0 = np.array([[3.5, 1.0, -2.0], [-0.2, 4.0, 0.5]])  # 3.5 rad: wrapped like initialize
+    v0 = np.array([0.9, 1.3])
+    P0 = None
+    if with_p0:
+        a = rng.normal(size=(2, 4, 4))
+        P0 = a @ np.swapaxes(a, -1, -2) * 0.01 + np.eye(4) * 1e-3
+    trk.reinitialize(rows, z0, v0=v0, P0=P0)
+    fresh = AgentTracker(**MEAS, **NOISE)
+    fresh.initialize(z0, v0=v0, P0=P0)
+    np.testing.assert_array_equal(trk.mean[rows], fresh.mean)
+    np.testing.assert_array_equal(trk.cov[rows], fresh.cov)
+    others = np.setdiff1d(np.arange(6), rows)
+    np.testing.assert_array_equal(trk.mean[others], mean0[others])
+    np.testing.assert_array_equal(trk.cov[others], cov0[others])
+    # the restarted rows then filter as the fresh tracker does
+    z = trk.mean[:, :3] + 0.01
+    trk.step(z, 0.1)
+    fresh.step(z[rows], 0.1)
+    np.testing.assert_allclose(trk.mean[rows], fresh.mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(trk.cov[rows], fresh.cov, rtol=0, atol=1e-12)
+
+
+def test_reinitialize_broadcasts_one_measurement_and_accepts_no_rows():
+    trk, _ = _batch_after_steps()
+    mean0 = trk.mean
+    trk.reinitialize([], np.zeros(3))
+    np.testing.assert_array_equal(trk.mean, mean0)
+    trk.reinitialize(np.array([0, 5]), [0.1, 2.0, 3.0], v0=1.0)
+    fresh = AgentTracker(**MEAS, **NOISE)
+    fresh.initialize(np.tile([0.1, 2.0, 3.0], (2, 1)), v0=1.0)
+    np.testing.assert_array_equal(trk.mean[[0, 5]], fresh.mean)
+    np.testing.assert_array_equal(trk.cov[[0, 5]], fresh.cov)
+
+
+def test_reinitialize_rejects_bad_input():
+    trk, _ = _batch_after_steps()
+    before = trk.mean, trk.cov
+    for bad in ([6], [-1], [1, 1], [0.0], [True, False], [[0]], 2, "0", None):
+        with pytest.raises(ValueError, match=r"rows must be a sequence of distinct integers "
+                                             r"in \[0, 5\]"):
+            trk.reinitialize(bad, np.zeros(3))
+    with pytest.raises(ValueError, match=r"z0 must have shape \(3,\) or \(2, 3\)"):
+        trk.reinitialize([0, 1], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="z0 must be finite"):
+        trk.reinitialize([0], [0.0, np.nan, 0.0])
+    with pytest.raises(ValueError, match=r"v0 must be a scalar or have shape \(2,\)"):
+        trk.reinitialize([0, 1], np.zeros(3), v0=np.ones(3))
+    with pytest.raises(ValueError, match=r"P0 must be None or have shape"):
+        trk.reinitialize([0, 1], np.zeros(3), P0=np.eye(3))
+    with pytest.raises(ValueError, match="P0"):
+        trk.reinitialize([0], np.zeros(3), P0=-np.eye(4))
+    with pytest.raises(ValueError, match="v0 must be finite"):
+        trk.reinitialize([0], np.zeros(3), v0=np.nan)
+    # nothing changed by the rejected calls
+    np.testing.assert_array_equal(trk.mean, before[0])
+    np.testing.assert_array_equal(trk.cov, before[1])
+    single = AgentTracker(**MEAS, **NOISE)
+    with pytest.raises(ValueError, match="not initialised"):
+        single.reinitialize([0], np.zeros(3))
+    single.initialize(np.zeros(3))
+    with pytest.raises(ValueError, match="1-D batch"):
+        single.reinitialize([0], np.zeros(3))
+    grid = AgentTracker(**MEAS, **NOISE)
+    grid.initialize(np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match="1-D batch"):
+        grid.reinitialize([0], np.zeros(3))

@@ -384,3 +384,21 @@ def test_reset_mask_leaves_the_other_envs_streams_alone():
         rows = single.step(stop)
         for i in range(n):
             _same_step(step, rows[i], i, f"env {i}, step {t}", SIGMA_POINT_TOL)
+
+
+def test_partial_reset_restarts_only_those_envs_trackers():
+    n = 4
+    env = _vec(n)
+    env.reset(seed=3)
+    for _ in range(6):
+        env.step(np.tile(np.float32([0.5, 0.1]), (n, 1)))
+    trk = env.unwrapped._tracker
+    mean0, cov0 = trk.mean, trk.cov
+    mask = np.array([False, True, False, True])
+    env.reset(seed=30, options={"reset_mask": mask})
+    np.testing.assert_array_equal(trk.mean[~mask], mean0[~mask])
+    np.testing.assert_array_equal(trk.cov[~mask], cov0[~mask])
+    # the reset envs start from the prior: the speed at the prior mean, its prior variance
+    v_prior = 0.5 * sum(env.unwrapped.config.pedestrian.speed_range)
+    np.testing.assert_array_equal(trk.mean[mask, 3], v_prior)
+    np.testing.assert_array_equal(trk.cov[mask, 3, 3], trk.speed_std0 ** 2)

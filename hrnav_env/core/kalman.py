@@ -67,6 +67,7 @@ Conventions: float64, leading axes are a batch (a single problem has none), bad 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
@@ -572,6 +573,51 @@ class AgentTracker:
             self._x = self._P = None
 
     reset = initialize
+
+    def reinitialize(self, rows, z0, v0=0.0, P0=None) -> None:
+        """Restart the agents ``rows`` of a batch of M, leaving the others untouched.
+
+        For a tracker initialised with ``z0`` of shape (M, 3) (the numpy path). ``rows``
+        are distinct integer indices in [0, M - 1]; ``z0`` (3,) or (len(rows), 3), ``v0``
+        scalar or (len(rows),) and ``P0`` None, (4, 4) or (len(rows), 4, 4) are read as in
+        :meth:`initialize`, and the listed rows get exactly the state :meth:`initialize`
+        would give them; the other rows' means and covariances keep every bit.
+        """
+        self._require()
+        shape = self.batch_shape
+        if len(shape) != 1:
+            raise ValueError(f"reinitialize needs a tracker of a 1-D batch (initialize with "
+                             f"z0 of shape (M, 3)); this one has batch shape {shape}")
+        m = shape[0]
+        try:
+            idx = np.asarray(rows)
+        except (TypeError, ValueError):
+            idx = None
+        if (idx is None or idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu")
+                or (idx.size and (idx.min() < 0 or idx.max() >= m))
+                or len(np.unique(idx)) != idx.size):
+            raise ValueError(f"rows must be a sequence of distinct integers in [0, {m - 1}]; "
+                             f"got {show(rows)}")
+        k = idx.size
+        z0 = as_vector(z0, "z0", 3)
+        if z0.shape not in ((3,), (k, 3)):
+            raise ValueError(f"z0 must have shape (3,) or ({k}, 3) (one row per entry of "
+                             f"rows); got shape {z0.shape}")
+        if np.ndim(v0) not in (0, 1) or np.shape(v0) not in ((), (k,)):
+            raise ValueError(f"v0 must be a scalar or have shape ({k},); got shape "
+                             f"{np.shape(v0)}")
+        if P0 is not None and np.shape(P0) not in ((4, 4), (k, 4, 4)):
+            raise ValueError(f"P0 must be None or have shape (4, 4) or ({k}, 4, 4); got "
+                             f"shape {np.shape(P0)}")
+        if k == 0:
+            return
+        # the rows' start state comes from initialize itself (on a shallow copy, which
+        # only rebinds its own attributes), so the two can never disagree
+        fresh = copy.copy(self)
+        fresh.initialize(np.broadcast_to(z0, (k, 3)), v0=v0, P0=P0)
+        idx = idx.astype(np.int64)
+        self._filter._mean[idx] = fresh._filter._mean
+        self._filter._cov[idx] = fresh._filter._cov
 
     def _require(self):
         if self._x is None and self._filter is None:

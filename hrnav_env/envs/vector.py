@@ -132,10 +132,6 @@ class HRCrossingVectorEnv(VectorEnv):
         self._method = est.uncertainty
         self._method_params = dict(est.method_params)
         self._tracker = tracker_from_config(cfg)
-        if self._tracker is not None:
-            t = self._tracker
-            self._p0 = np.diag([t.heading_std_meas ** 2, t.position_std_meas ** 2,
-                                t.position_std_meas ** 2, t.speed_std0 ** 2])
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
         self._radius_sum = r.radius + cfg.pedestrian.radius
@@ -332,13 +328,8 @@ class HRCrossingVectorEnv(VectorEnv):
         t, m = self._tracker, self.num_envs * self.n_peds
         if len(rows) == m:
             t.initialize(z, v0=self._v0_prior)
-            return
-        # restart only ``rows``: the others re-enter with their own mean and covariance
-        mean, cov = t.mean, t.cov
-        z0, v0 = mean[:, :3].copy(), mean[:, 3].copy()
-        z0[rows], v0[rows] = z, self._v0_prior
-        cov[rows] = self._p0
-        t.initialize(z0, v0=v0, P0=cov)
+        else:  # restart only ``rows``; the running envs' estimates keep every bit
+            t.reinitialize(rows, z, v0=self._v0_prior)
 
     def _sense(self, ids: np.ndarray | None) -> None:
         """HRCrossingEnv._sense for the envs ``ids`` (None: all), drawing sensor noise
