@@ -177,7 +177,7 @@ class HRCrossingVectorEnv(VectorEnv):
     def step(self, actions):
         if np.any(self._steps < 0):
             raise ResetNeeded("call reset() before step(): the episodes have not started")
-        a = self._actions(actions)
+        a = self.check_actions(actions)
         w, rc = self.world, self.config.robot
         if self._unicycle:
             self._v_cmd = rc.max_v * 0.5 * (a[:, 0] + 1.0)
@@ -262,8 +262,10 @@ class HRCrossingVectorEnv(VectorEnv):
             mask = arr.copy()
         return options.get("scenario"), mask
 
-    def _actions(self, actions) -> np.ndarray:
-        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule)."""
+    def check_actions(self, actions) -> np.ndarray:
+        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule);
+        ``ValueError`` naming the env for anything else. Shared with
+        :class:`~hrnav_env.safety.VectorSafetyShield`, which checks before it scores."""
         n = self.num_envs
         arr = None
         if not isinstance(actions, (str, bytes)):
@@ -433,14 +435,39 @@ class HRCrossingVectorEnv(VectorEnv):
             out.append(a)
         return ConflictRisk(*out)
 
-    def predicted_risk(self, v_robot) -> np.ndarray:
+    def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded
-        ``v_robot`` (m/s, shape (N,)); :meth:`HRCrossingEnv.predicted_risk` per env."""
-        v = np.abs(np.asarray(v_robot, dtype=np.float64))
-        if v.shape != (self.num_envs,):
-            raise ValueError(f"v_robot must have shape ({self.num_envs},); got {v.shape}")
-        risk = self._risk_terms(np.repeat(v, self.n_peds)).risk
-        return risk.reshape(self.num_envs, self.n_peds).max(axis=1)
+        ``v_robot`` (m/s, shape (N,)); :meth:`HRCrossingEnv.predicted_risk` per env.
+
+        ``env_ids`` (integers in [0, N - 1], repeats allowed) scores only those envs,
+        ``v_robot[j]`` for env ``env_ids[j]`` (shape ``(len(env_ids),)``): one call scores
+        several candidate speeds of an env (:class:`~hrnav_env.safety.VectorSafetyShield`).
+        """
+        n, k = self.num_envs, self.n_peds
+        ids = None
+        if env_ids is not None:
+            try:
+                ids = np.asarray(env_ids)
+            except (TypeError, ValueError):
+                ids = None
+            if (ids is None or ids.ndim != 1 or (ids.size and ids.dtype.kind not in "iu")
+                    or (ids.size and (ids.min() < 0 or ids.max() >= n))):
+                raise ValueError(f"env_ids must be None or a sequence of integers in [0, "
+                                 f"{n - 1}]; got {show(env_ids)}")
+            ids = ids.astype(np.int64)
+        size = n if ids is None else len(ids)
+        try:
+            v = np.asarray(v_robot, dtype=np.float64)
+        except (TypeError, ValueError):
+            v = None
+        if v is None or v.shape != (size,) or not np.isfinite(v).all():
+            what = "?" if v is None else f"shape {v.shape}"
+            raise ValueError(f"v_robot must be {size} finite speeds in m/s (shape ({size},), "
+                             f"one per {'env' if ids is None else 'entry of env_ids'}); got "
+                             f"{show(v_robot)} ({what})")
+        pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
+        risk = self._risk_terms(np.repeat(np.abs(v), k), pick).risk
+        return risk.reshape(size, k).max(axis=1)
 
     def _env_risk(self) -> np.ndarray:
         # K = 1: the pedestrian's risk (for K > 1 the issue asks for P(at least one))

@@ -17,10 +17,10 @@ from .risk import (
 
 def __getattr__(name):
     # the wrappers import gymnasium; the risk model stays importable without it
-    if name == "SafetyShield":
-        from .shield import SafetyShield
+    if name in ("SafetyShield", "VectorSafetyShield"):
+        from . import shield
 
-        return SafetyShield
+        return getattr(shield, name)
     if name in ("SafetyGymnasiumWrapper", "CostPenaltyReward"):
         from . import wrappers
 
@@ -29,6 +29,6 @@ def __getattr__(name):
 
 
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
-           "SafetyShield", "arrival_risk", "arrival_risk_batch", "conflict_event",
-           "conflict_probability", "conflict_probability_batch", "passing_risk",
-           "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]
+           "SafetyShield", "VectorSafetyShield", "arrival_risk", "arrival_risk_batch",
+           "conflict_event", "conflict_probability", "conflict_probability_batch",
+           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]
