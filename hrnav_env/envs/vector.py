@@ -43,13 +43,14 @@ array of :class:`~hrnav_env.world.ScenarioSpec`, masked to the envs that were re
 
 **Seeding** ``reset(seed=s)`` starts env ``i`` from ``np.random.default_rng(s + i)``, the
 generator the single env's ``reset(seed=s + i)`` gets (Gymnasium's rule for vector envs),
-so the same seed gives the same streams. Until an env's first autoreset its episode is
-the single env's to rounding. Later episodes continue each env's generator, as the
-single env's do, but the measurement noise of an autoreset is drawn for all envs at once
-(:class:`BatchWorld` has no per-env draw), so the other envs' noise streams skip those
-draws: still independent normals and still reproducible per seed, no longer bit for bit
-the single env's. ``options={"reset_mask": mask}`` resets only the envs where the (N,)
-boolean ``mask`` is True; ``options={"scenario": name}`` draws that scenario.
+so the same seed gives the same streams. Later episodes (autoresets, and ``reset``
+without a seed) continue each env's generator, as the single env's ``reset()`` continues
+its ``np_random``, and a reset senses only the envs being reset (per-env draws of
+:class:`BatchWorld`), so every episode of env ``i`` is the one the single env plays after
+``reset(seed=s + i)`` and then ``reset()`` at each episode end, to rounding, however the
+envs' episode ends interleave. ``options={"reset_mask": mask}`` resets only the envs
+where the (N,) boolean ``mask`` is True; ``options={"scenario": name}`` draws that
+scenario.
 """
 
 from __future__ import annotations
@@ -131,10 +132,6 @@ class HRCrossingVectorEnv(VectorEnv):
         self._method = est.uncertainty
         self._method_params = dict(est.method_params)
         self._tracker = tracker_from_config(cfg)
-        if self._tracker is not None:
-            t = self._tracker
-            self._p0 = np.diag([t.heading_std_meas ** 2, t.position_std_meas ** 2,
-                                t.position_std_meas ** 2, t.speed_std0 ** 2])
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
         self._radius_sum = r.radius + cfg.pedestrian.radius
@@ -180,7 +177,7 @@ class HRCrossingVectorEnv(VectorEnv):
     def step(self, actions):
         if np.any(self._steps < 0):
             raise ResetNeeded("call reset() before step(): the episodes have not started")
-        a = self._actions(actions)
+        a = self.check_actions(actions)
         w, rc = self.world, self.config.robot
         if self._unicycle:
             self._v_cmd = rc.max_v * 0.5 * (a[:, 0] + 1.0)
@@ -265,8 +262,10 @@ class HRCrossingVectorEnv(VectorEnv):
             mask = arr.copy()
         return options.get("scenario"), mask
 
-    def _actions(self, actions) -> np.ndarray:
-        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule)."""
+    def check_actions(self, actions) -> np.ndarray:
+        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule);
+        ``ValueError`` naming the env for anything else. Shared with
+        :class:`~hrnav_env.safety.VectorSafetyShield`, which checks before it scores."""
         n = self.num_envs
         arr = None
         if not isinstance(actions, (str, bytes)):
@@ -320,35 +319,33 @@ class HRCrossingVectorEnv(VectorEnv):
         self._prev_goal_dist[ids] = w.robot_goal_distance[ids]
         self._min_sep[ids] = w.separation.min(axis=1)[ids]
         rows = (ids[:, None] * k + np.arange(k)).reshape(-1)
+        # sensing draws from the reset envs' noise streams only (World's order per env:
+        # the tracker's first measurement, then _sense's), never from the running envs'
         if self._tracker is not None:
-            z = w.measure_pedestrians().reshape(-1, 3)
+            z = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             self._init_tracker(rows, z)
-        self._sense(rows)
+        self._sense(ids)
 
     def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
         t, m = self._tracker, self.num_envs * self.n_peds
         if len(rows) == m:
             t.initialize(z, v0=self._v0_prior)
-            return
-        # restart only ``rows``: the others re-enter with their own mean and covariance
-        mean, cov = t.mean, t.cov
-        z0, v0 = mean[:, :3].copy(), mean[:, 3].copy()
-        z0[rows], v0[rows] = z[rows], self._v0_prior
-        cov[rows] = self._p0
-        t.initialize(z0, v0=v0, P0=cov)
+        else:  # restart only ``rows``; the running envs' estimates keep every bit
+            t.reinitialize(rows, z, v0=self._v0_prior)
 
-    def _sense(self, rows: np.ndarray | None) -> None:
-        """HRCrossingEnv._sense for the pedestrian rows ``rows`` (None: all)."""
+    def _sense(self, ids: np.ndarray | None) -> None:
+        """HRCrossingEnv._sense for the envs ``ids`` (None: all), drawing sensor noise
+        from those envs' streams only."""
         w, cfg, k = self.world, self.config, self.n_peds
-        pick = slice(None) if rows is None else rows
-        est_r = np.repeat(w.robot_estimate(), k, axis=0)[pick]
+        pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
+        est_r = np.repeat(w.robot_estimate(env_ids=ids), k, axis=0)
         if self._tracker is not None:
             hp, ph = self._tracker.heading_position_cov()
             hp, ph = hp[pick], ph[pick]
             mean, cov = self._tracker.mean, self._tracker.cov
             vh, var_v = mean[pick, 3], cov[pick, 3, 3]
         else:
-            hp = w.measure_pedestrians().reshape(-1, 3)[pick]
+            hp = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             ph = np.broadcast_to(self._sensor_cov, (len(hp), 3, 3)).copy()
             vh = np.hypot(w.peds.vx, w.peds.vy).reshape(-1)[pick]
             var_v = np.zeros(len(hp))
@@ -438,14 +435,39 @@ class HRCrossingVectorEnv(VectorEnv):
             out.append(a)
         return ConflictRisk(*out)
 
-    def predicted_risk(self, v_robot) -> np.ndarray:
+    def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded
-        ``v_robot`` (m/s, shape (N,)); :meth:`HRCrossingEnv.predicted_risk` per env."""
-        v = np.abs(np.asarray(v_robot, dtype=np.float64))
-        if v.shape != (self.num_envs,):
-            raise ValueError(f"v_robot must have shape ({self.num_envs},); got {v.shape}")
-        risk = self._risk_terms(np.repeat(v, self.n_peds)).risk
-        return risk.reshape(self.num_envs, self.n_peds).max(axis=1)
+        ``v_robot`` (m/s, shape (N,)); :meth:`HRCrossingEnv.predicted_risk` per env.
+
+        ``env_ids`` (integers in [0, N - 1], repeats allowed) scores only those envs,
+        ``v_robot[j]`` for env ``env_ids[j]`` (shape ``(len(env_ids),)``): one call scores
+        several candidate speeds of an env (:class:`~hrnav_env.safety.VectorSafetyShield`).
+        """
+        n, k = self.num_envs, self.n_peds
+        ids = None
+        if env_ids is not None:
+            try:
+                ids = np.asarray(env_ids)
+            except (TypeError, ValueError):
+                ids = None
+            if (ids is None or ids.ndim != 1 or (ids.size and ids.dtype.kind not in "iu")
+                    or (ids.size and (ids.min() < 0 or ids.max() >= n))):
+                raise ValueError(f"env_ids must be None or a sequence of integers in [0, "
+                                 f"{n - 1}]; got {show(env_ids)}")
+            ids = ids.astype(np.int64)
+        size = n if ids is None else len(ids)
+        try:
+            v = np.asarray(v_robot, dtype=np.float64)
+        except (TypeError, ValueError):
+            v = None
+        if v is None or v.shape != (size,) or not np.isfinite(v).all():
+            what = "?" if v is None else f"shape {v.shape}"
+            raise ValueError(f"v_robot must be {size} finite speeds in m/s (shape ({size},), "
+                             f"one per {'env' if ids is None else 'entry of env_ids'}); got "
+                             f"{show(v_robot)} ({what})")
+        pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
+        risk = self._risk_terms(np.repeat(np.abs(v), k), pick).risk
+        return risk.reshape(size, k).max(axis=1)
 
     def _env_risk(self) -> np.ndarray:
         # K = 1: the pedestrian's risk (for K > 1 the issue asks for P(at least one))
