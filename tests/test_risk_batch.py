@@ -26,6 +26,8 @@ from hrnav_env.safety import (
     arrival_risk_batch,
     conflict_probability,
     conflict_probability_batch,
+    conflict_risk,
+    conflict_risk_batch,
     passing_risk,
     passing_risk_batch,
     robot_arrival,
@@ -180,6 +182,28 @@ def test_passing_risk_batch_equals_scalar():
     touching = still & (np.hypot(xh - xr, yh - yr) < 0.6 + CFG.margin)
     assert touching.sum() > 20 and (still & ~touching).sum() > 20
     assert batch.applies.sum() > 1000 and (~batch.applies & ~still).sum() > 1000
+
+
+def test_conflict_risk_batch_dispatches_as_the_scalar():
+    # crossing, standing and (anti-)parallel problems through the one dispatcher each
+    rng = np.random.default_rng(6)
+    phr, xr, yr, phh, xh, yh = _poses(rng)
+    xc, yc = (xr + xh) / 2 + rng.normal(0, 1, M), (yr + yh) / 2 + rng.normal(0, 1, M)
+    a, b = rng.normal(0, 0.3, (2, M))
+    cxx, cyy, cxy = a * a + 0.01, b * b + 0.01, 0.5 * a * b
+    ch = np.zeros((M, 3, 3))
+    ch[:, 0, 0] = rng.uniform(1e-4, 1e-2, M)
+    ch[:, 1, 1], ch[:, 2, 2] = rng.uniform(1e-4, 1e-2, (2, M))
+    v0, vc = rng.uniform(0, 1.2, (2, M))
+    vh = _pick(rng, rng.uniform(0.3, 1.8, M), rng.uniform(0, 0.09, M))
+    var_v = rng.uniform(0, 0.05, M)
+    batch = conflict_risk_batch(xc, yc, cxx, cxy, cyy, phr, xr, yr, 4e-4, 4e-4, phh, xh, yh,
+                                ch, v0, vc, vh, var_v, 0.6, 1.0, 0.1, 0.1, 1.0, CFG)
+    ref = [conflict_risk(xc[i], yc[i], cxx[i], cxy[i], cyy[i], phr[i], xr[i], yr[i], 4e-4,
+                         4e-4, phh[i], xh[i], yh[i], ch[i].tolist(), v0[i], vc[i], vh[i],
+                         var_v[i], 0.6, 1.0, 0.1, 0.1, 1.0, CFG) for i in range(M)]
+    _compare_risk(batch, ref)
+    assert batch.passing.sum() > 1000 and (batch.applies & ~batch.passing).sum() > 500
 
 
 @pytest.mark.parametrize("with_cov", [True, False])

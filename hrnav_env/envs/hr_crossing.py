@@ -22,7 +22,7 @@ from ..core.estimate import _sigma_params, estimate_crossing
 from ..core.sigma_points import point_weights
 from ..perception.arrival import grown_heading_variances, time_to_crossing
 from ..perception.tracking import tracker_from_config
-from ..safety.risk import ConflictRisk, arrival_risk, passing_risk, robot_arrival
+from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
@@ -312,18 +312,12 @@ class HRCrossingEnv(gym.Env):
     def _risk_terms(self, v_cmd: float) -> ConflictRisk:
         phr, xr, yr = self._est_robot
         phh, xh, yh, vh = self._est_ped
-        standing = vh < self._min_ped_speed
-        if standing or abs(math.sin(phh - phr)) < self.config.risk.parallel_sin:
-            # no usable crossing (a standing body, parallel paths): the closest approach
-            ph = self._ped_cov
-            return passing_risk(phr, xr, yr, self._odom_var[0], self._odom_var[1], phh, xh,
-                                yh, ((ph[1][1], ph[1][2]), (ph[2][1], ph[2][2])), ph[0][0],
-                                v_cmd, 0.0 if standing else vh, self._radius_sum,
-                                self._walk[0], self._walk[1], self.config.risk)
         c = self._crossing
-        return arrival_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, phh, xh, yh,
-                            self._v_robot, v_cmd, vh, self._var_v_ped, self._radius_sum,
-                            self._accel, self.config.risk)
+        hv, pv = self._odom_var
+        return conflict_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, hv, pv, phh, xh,
+                             yh, self._ped_cov, self._v_robot, v_cmd, vh, self._var_v_ped,
+                             self._radius_sum, self._accel, self._min_ped_speed,
+                             self._walk[0], self._walk[1], self.config.risk)
 
     def estimate(self) -> StepEstimate:
         """What the robot knows this step, named (:class:`StepEstimate`)."""

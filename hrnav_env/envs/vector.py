@@ -72,8 +72,7 @@ from ..perception.arrival import grown_heading_variances_batch, time_to_crossing
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import (
     ConflictRisk,
-    arrival_risk_batch,
-    passing_risk_batch,
+    conflict_risk_batch,
     robot_arrival_batch,
 )
 from ..world.batch import MAX_ENVS, BatchWorld
@@ -412,28 +411,13 @@ class HRCrossingVectorEnv(VectorEnv):
         s, cfg = self._s, self.config
         phr, xr, yr = s["phr"][pick], s["xr"][pick], s["yr"][pick]
         phh, xh, yh, vh = s["phh"][pick], s["xh"][pick], s["yh"][pick], s["vh"][pick]
-        res = arrival_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
-                                 s["pxy"][pick], s["pyy"][pick], phr, xr, yr, phh, xh, yh,
-                                 s["vr"][pick], v_cmd, vh, s["var_v"][pick], self._radius_sum,
-                                 cfg.robot.max_wheel_accel, cfg.risk)
-        standing = vh < cfg.estimator.min_speed
-        passing = standing | (np.abs(np.sin(phh - phr)) < cfg.risk.parallel_sin)
-        if not passing.any():
-            return res
-        # no usable crossing (a standing body, parallel paths): the closest approach
-        j = np.flatnonzero(passing)
-        ph = self._ped_cov[pick][j]
         hv0, pv = self._odom_var
-        pr = passing_risk_batch(phr[j], xr[j], yr[j], hv0, pv, phh[j], xh[j], yh[j],
-                                ph[:, 1:, 1:], ph[:, 0, 0], np.asarray(v_cmd)[j],
-                                np.where(standing[j], 0.0, vh[j]), self._radius_sum,
-                                self._walk[0], self._walk[1], cfg.risk)
-        out = []
-        for a, b in zip(res, pr, strict=True):
-            a = a.copy()
-            a[j] = b
-            out.append(a)
-        return ConflictRisk(*out)
+        return conflict_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
+                                   s["pxy"][pick], s["pyy"][pick], phr, xr, yr, hv0, pv, phh,
+                                   xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
+                                   s["var_v"][pick], self._radius_sum,
+                                   cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
+                                   self._walk[0], self._walk[1], cfg.risk)
 
     def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded

@@ -8,6 +8,8 @@ from .risk import (
     conflict_event,
     conflict_probability,
     conflict_probability_batch,
+    conflict_risk,
+    conflict_risk_batch,
     passing_risk,
     passing_risk_batch,
     robot_arrival,
@@ -31,4 +33,5 @@ def __getattr__(name):
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
            "SafetyShield", "VectorSafetyShield", "arrival_risk", "arrival_risk_batch",
            "conflict_event", "conflict_probability", "conflict_probability_batch",
-           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]
+           "conflict_risk", "conflict_risk_batch", "passing_risk", "passing_risk_batch",
+           "robot_arrival", "robot_arrival_batch"]

@@ -278,6 +278,35 @@ def passing_risk(
                         True, True)
 
 
+def conflict_risk(
+    xc: float, yc: float, cov_xx: float, cov_xy: float, cov_yy: float,
+    phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
+    var_pos_robot: float, phi_human: float, x_human: float, y_human: float, cov_human,
+    v0_robot: float, v_cmd: float, v_human: float, var_v_human: float, radius_sum: float,
+    accel: float, walking_speed: float, walk_sigma: float, walk_tau: float, cfg: RiskConfig,
+) -> ConflictRisk:
+    """The step's risk: :func:`arrival_risk` where the paths cross usably, else
+    :func:`passing_risk` -- the pedestrian stands (``v_human < walking_speed``) or the
+    paths are within ``cfg.parallel_sin`` of parallel.
+
+    Crossing ``(xc, yc, cov_*)`` as for :func:`arrival_risk`; ``cov_human`` the tracker's
+    present ``(phi, x, y)`` covariance (3x3 nested sequence) and ``var_phi_robot``,
+    ``var_pos_robot`` the odometry's present variances, which :func:`passing_risk` grows
+    over its own look-ahead.
+    """
+    standing = v_human < walking_speed
+    if standing or abs(math.sin(phi_human - phi_robot)) < cfg.parallel_sin:
+        ch = cov_human
+        return passing_risk(phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot,
+                            phi_human, x_human, y_human,
+                            ((ch[1][1], ch[1][2]), (ch[2][1], ch[2][2])), ch[0][0], v_cmd,
+                            0.0 if standing else v_human, radius_sum, walk_sigma, walk_tau,
+                            cfg)
+    return arrival_risk(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
+                        phi_human, x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
+                        radius_sum, accel, cfg)
+
+
 def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list[bool]:
     """The event the risk is calibrated against, for every step of one episode.
 
@@ -453,3 +482,39 @@ def passing_risk_batch(
             v_arrival=np.where(touching, vr, out.v_arrival),
             applies=out.applies | touching, passing=out.passing | touching)
     return out
+
+
+def conflict_risk_batch(
+    xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, var_phi_robot,
+    var_pos_robot, phi_human, x_human, y_human, cov_human, v0_robot, v_cmd, v_human,
+    var_v_human, radius_sum: float, accel: float, walking_speed: float, walk_sigma: float,
+    walk_tau: float, cfg: RiskConfig,
+) -> ConflictRisk:
+    """:func:`conflict_risk` elementwise (1-D problems; ``cov_human`` of shape (M, 3, 3)):
+    :func:`arrival_risk_batch` on every row, :func:`passing_risk_batch` on the rows
+    without a usable crossing."""
+    phi_robot, phi_human, v_human, v_cmd = _f64(phi_robot, phi_human, v_human, v_cmd)
+    res = arrival_risk_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
+                             phi_human, x_human, y_human, v0_robot, v_cmd, v_human,
+                             var_v_human, radius_sum, accel, cfg)
+    standing = v_human < walking_speed
+    passing = standing | (np.abs(np.sin(phi_human - phi_robot)) < cfg.parallel_sin)
+    if not passing.any():
+        return res
+    j = np.flatnonzero(passing)
+    ch = np.asarray(cov_human, dtype=np.float64)[j]
+
+    def rows(a):
+        return np.broadcast_to(np.asarray(a, dtype=np.float64), phi_robot.shape)[j]
+
+    pr = passing_risk_batch(phi_robot[j], rows(x_robot), rows(y_robot),
+                            rows(var_phi_robot), rows(var_pos_robot), phi_human[j],
+                            rows(x_human), rows(y_human), ch[:, 1:, 1:], ch[:, 0, 0],
+                            v_cmd[j], np.where(standing[j], 0.0, v_human[j]), radius_sum,
+                            walk_sigma, walk_tau, cfg)
+    out = []
+    for a, b in zip(res, pr, strict=True):
+        a = a.copy()
+        a[j] = b
+        out.append(a)
+    return ConflictRisk(*out)
