@@ -2,7 +2,8 @@
 
 * **mean only** -- the risk model's formula with the crossing covariance set to zero:
   ``P(|dt| < w)`` with ``sigma^2 = var_speed + sigma_floor^2`` (the crossing *mean* still
-  drives ``mu``). For the crossing point: the mean with a zero covariance.
+  drives ``mu``); steps without a usable crossing keep the passing model's risk. For the
+  crossing point: the mean with a zero covariance.
 * **constant velocity** -- the usual tracker-only predictor: both agents keep their present
   velocity (the robot its heading and commanded speed, the pedestrian its tracked heading
   and speed), the pedestrian's present state drawn from the tracker's Gaussian; the risk
@@ -12,20 +13,21 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..safety.risk import conflict_probability
+from ..safety.risk import conflict_probability_batch
 
 
 def mean_only_risk(r, sigma_floor: float) -> np.ndarray:
-    """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`."""
-    out = np.zeros(r.n)
-    for i in np.nonzero(r["applies"])[0]:
-        sigma = math.sqrt(r["var_speed"][i] + sigma_floor * sigma_floor)
-        out[i] = conflict_probability(r["mu"][i], sigma, r["window"][i])
-    return out
+    """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`.
+
+    Rows scored by the passing model (no usable crossing: ``passing``) have no crossing
+    covariance to drop and keep the model's own risk.
+    """
+    crossing = r["applies"] & ~r["passing"]
+    sigma = np.sqrt(r["var_speed"] + sigma_floor * sigma_floor)
+    p = conflict_probability_batch(r["mu"], sigma, r["window"])
+    return np.where(crossing, p, np.where(r["passing"], r["cost"], 0.0))
 
 
 def constant_velocity_risk(r, d: float, horizon: float, n_draws: int = 256,

@@ -127,12 +127,7 @@ def score(r, p=None, crossing: bool = True) -> dict:
     out = {"probability": summarize_probabilities(p[known], r["event"][known].astype(float),
                                                   groups=r["episode"][known])}
     if crossing:
-        h = known & r["valid"] & r["has_real"]
-        x = np.stack([r["real_x"][h], r["real_y"][h]], axis=1)
-        mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
-        cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
-                        np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
-        out["crossing"] = summarize_crossing(x, mean, cov, NLL_FLOOR) if h.any() else None
+        out["crossing"] = crossing_score(r)
     out["episodes"] = r.episodes
     out["collision_rate"] = r.collisions / max(r.episodes, 1)
     return out
@@ -172,10 +167,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
             for pol in POLICIES}
         if method == "sigma_point":
             res["primary"]["mean_only"] = score(pooled, mean_only_risk(pooled, risk.sigma_floor))
-            zero = pooled.data.copy()
-            for k in ("pxx", "pxy", "pyy"):
-                zero[k] = np.zeros_like(zero[k])
-            res["primary"]["mean_only"]["crossing"] = _crossing_of(pooled, zero)
+            res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
                 pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
     for (part, method, key), r in rolls.items():
@@ -190,25 +182,18 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     return res
 
 
-def _crossing_of(r, data) -> dict | None:
-    class _View:
-        n = r.n
-
-        def __getitem__(self, k):
-            return data[k]
-
-    return score_crossing_only(_View())
-
-
-def score_crossing_only(r) -> dict | None:
-    known = r["known"]
-    h = known & r["valid"] & r["has_real"]
+def crossing_score(r, zero_cov: bool = False) -> dict | None:
+    """Crossing-point metrics of the steps with a valid crossing whose actual futures cross
+    (None if there is none); ``zero_cov`` scores the mean alone (the mean-only baseline)."""
+    h = r["known"] & r["valid"] & r["has_real"]
     if not h.any():
         return None
     x = np.stack([r["real_x"][h], r["real_y"][h]], axis=1)
     mean = np.stack([r["xc"][h], r["yc"][h]], axis=1)
     cov = np.stack([np.stack([r["pxx"][h], r["pxy"][h]], -1),
                     np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
+    if zero_cov:
+        cov = np.zeros_like(cov)
     return summarize_crossing(x, mean, cov, NLL_FLOOR)
 
 

@@ -50,8 +50,8 @@ STEER_GAIN = 3.0
 
 #: What the robot predicted at each step (filled as the step is taken).
 PREDICTION_FIELDS = (
-    "episode", "step", "time", "cost", "applies", "mu", "sigma", "window", "var_crossing",
-    "var_speed", "t_robot", "t_human", "lookahead", "valid",
+    "episode", "step", "time", "cost", "applies", "passing", "mu", "sigma", "window",
+    "var_crossing", "var_speed", "t_robot", "t_human", "lookahead", "valid",
     "xc", "yc", "pxx", "pxy", "pyy",
     "robot_phi", "robot_x", "robot_y", "robot_v", "v_cmd",
     "ped_phi", "ped_x", "ped_y", "ped_v", "ped_var_v", "ped_cov",
@@ -221,8 +221,8 @@ def _record(rows: dict, env, info: dict, ep: int, k: int) -> None:
     phr, xr, yr = e.robot_pose
     phh, xh, yh = e.pedestrian_pose
     values = (
-        ep, k, k * env.control_dt, info["cost"], c.applies, c.mu, c.sigma, c.window,
-        c.var_crossing, c.var_speed, c.t_robot, c.t_human, e.lookahead, cr.valid,
+        ep, k, k * env.control_dt, info["cost"], c.applies, c.passing, c.mu, c.sigma,
+        c.window, c.var_crossing, c.var_speed, c.t_robot, c.t_human, e.lookahead, cr.valid,
         cr.xc, cr.yc, cr.pxx, cr.pxy, cr.pyy,
         phr, xr, yr, e.robot_speed, e.commanded_speed,
         phh, xh, yh, e.pedestrian_speed, e.pedestrian_speed_var, e.pedestrian_cov,
