@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import int_at_least, jsonable
+from ..cli import check_output_dir, int_at_least, jsonable
 from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk
 from .metrics import summarize_crossing, summarize_probabilities
@@ -342,18 +342,6 @@ def write_figures(res: dict, out: Path) -> list[Path]:
     return paths
 
 
-def _check_out(path: Path) -> Path:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {str(path)!r} is not a writable directory ({exc.strerror or exc})"
-                         ) from None
-    return path
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m hrnav_env.calibration",
@@ -379,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = StudyConfig(episodes=args.episodes, methods=methods, workers=args.workers,
                           noise_levels=() if args.quick else NOISE_LEVELS,
                           scenarios=() if args.quick else OTHER_SCENARIOS)
-        out = _check_out(args.out)
+        out = check_output_dir(args.out, "--out")
     except ValueError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     fit = fit_robot_heading_rate(args.episodes, args.workers) if args.fit else None
