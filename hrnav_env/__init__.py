@@ -5,6 +5,7 @@ with Gymnasium; pymunk, pygame and torch are imported only by the parts that nee
 (the environment class is imported when ``gym.make`` builds it).
 """
 
+from ._gym import MAX_EPISODE_STEPS
 from .core import (
     CrossingEstimate,
     crossing_point,
@@ -17,9 +18,6 @@ from .core.inverse import (
 )
 
 __version__ = "0.1.0"
-
-#: Default time limit of HRCrossing-v0 in control steps (30 s at 0.12 s per step).
-MAX_EPISODE_STEPS = 250
 
 try:
     from gymnasium.envs.registration import register, registry

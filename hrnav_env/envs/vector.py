@@ -65,7 +65,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .. import MAX_EPISODE_STEPS
+from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
 from ..core.estimate import estimate_crossing
 from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
@@ -81,15 +81,6 @@ from .observation import crossing_features_batch, observation_names
 
 _FAST_METHODS = ("linearization", "sigma_point")
 _REWARD_TERMS = ("progress", "success", "collision", "time", "risk", "wall")
-
-
-def _masked_info(info: dict, mask: np.ndarray) -> dict:
-    """``info`` with a mask ``_key`` beside every key, nested dicts included."""
-    out = {}
-    for key, value in info.items():
-        out[key] = _masked_info(value, mask) if isinstance(value, dict) else value
-        out[f"_{key}"] = mask.copy()
-    return out
 
 
 def _copy_info(info: dict) -> dict:
@@ -167,7 +158,7 @@ class HRCrossingVectorEnv(VectorEnv):
         obs = self._observe()
         info = self._info(self._zero_terms(), np.ones(self.num_envs, bool), reset=True)
         if mask is not None:
-            info = _masked_info(_unmasked(info), mask)
+            info = masked_info(_unmasked(info), mask)
         info["scenario"] = self._specs.copy()
         info["_scenario"] = np.zeros(self.num_envs, bool)
         info["_scenario"][ids] = True
@@ -222,7 +213,7 @@ class HRCrossingVectorEnv(VectorEnv):
             final_obs = np.full(n, None, dtype=object)
             for i in ids.tolist():
                 final_obs[i] = obs[i].copy()
-            final_info = _masked_info(_unmasked(_copy_info(info)), done)
+            final_info = masked_info(_unmasked(_copy_info(info)), done)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
             specs = self.world.reset(ids)
@@ -533,7 +524,7 @@ class HRCrossingVectorEnv(VectorEnv):
             "separation": sep.copy(),
             "min_separation": self._min_sep.copy(),
         }
-        return _masked_info(info, mask)
+        return masked_info(info, mask)
 
 
 def _unmasked(info: dict) -> dict:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from .._gym import masked_info
 from .._validate import check_action, check_integer, check_real
 
 #: Largest candidate grid: 10 000 speeds resolve 0.1 mm/s at 1 m/s, far below anything
@@ -187,15 +188,13 @@ class VectorSafetyShield(_ShieldSettings, gym.vector.VectorWrapper):
         return a, record
 
     def step(self, actions):
-        from ..envs.vector import _masked_info
-
         new_actions, record = self.shield_actions(actions)
         obs, reward, terminated, truncated, info = self.env.step(new_actions)
         every = np.ones(len(reward), bool)
-        info["shield"], info["_shield"] = _masked_info(record, every), every
+        info["shield"], info["_shield"] = masked_info(record, every), every
         done = np.asarray(terminated) | np.asarray(truncated)
         if done.any() and "final_info" in info:
             ended = {k: np.copy(x) for k, x in record.items()}
-            info["final_info"]["shield"] = _masked_info(ended, done)
+            info["final_info"]["shield"] = masked_info(ended, done)
             info["final_info"]["_shield"] = done.copy()
         return obs, reward, terminated, truncated, info
