@@ -6,7 +6,7 @@
 #   make paper  - regenerate the paper's Tables 1-3 and Figures 8-14 into docs/paper
 #                 (report.md beside the paper's numbers; about a minute)
 #   make calibration - the calibration study of the risk cost into docs/calibration
-#                 (300 held-out episodes per condition; about 7 minutes on 2 cores)
+#                 (300 held-out episodes per condition; 4-8 minutes on 2 cores)
 #   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
 # The CPU build of torch is installed before anything else so that the `train`
