@@ -1,8 +1,8 @@
 """hrnav_env: human-robot crossing-point uncertainty, as math and as a Gymnasium environment.
 
-``import hrnav_env`` is cheap: it loads the numpy core and registers ``HRCrossing-v0``
-with Gymnasium; pymunk, pygame and torch are imported only by the parts that need them
-(the environment class is imported when ``gym.make`` builds it).
+``import hrnav_env`` is cheap: it loads the numpy core and registers ``HRCrossing-v0`` and
+``HRCrowd-v0`` with Gymnasium; pymunk, pygame and torch are imported only by the parts that
+need them (the environment class is imported when ``gym.make`` builds it).
 """
 
 from ._gym import MAX_EPISODE_STEPS
@@ -31,11 +31,18 @@ if registry is not None and "HRCrossing-v0" not in registry:
         vector_entry_point="hrnav_env.envs.vector:HRCrossingVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
+if registry is not None and "HRCrowd-v0" not in registry:
+    register(
+        id="HRCrowd-v0",
+        entry_point="hrnav_env.envs.crowd:HRCrowdEnv",
+        vector_entry_point="hrnav_env.envs.crowd:HRCrowdVectorEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
 
 
 def __getattr__(name):
     # the environment classes pull in pymunk: import them on first use only
-    if name in ("HRCrossingEnv", "HRCrossingConfig"):
+    if name in ("HRCrossingEnv", "HRCrossingConfig", "HRCrowdEnv", "HRCrowdConfig"):
         from . import envs
 
         return getattr(envs, name)
@@ -52,6 +59,8 @@ __all__ = [
     "CrossingEstimate",
     "HRCrossingConfig",
     "HRCrossingEnv",
+    "HRCrowdConfig",
+    "HRCrowdEnv",
     "SafetyGymnasiumWrapper",
     "SafetyShield",
     "__version__",

@@ -1,11 +1,14 @@
-"""The Gymnasium environment ``HRCrossing-v0``, its vector version and its configuration."""
+"""The Gymnasium environments ``HRCrossing-v0`` and ``HRCrowd-v0``, their vector versions and
+their configuration."""
 
 from .config import (
     EstimatorConfig,
     HRCrossingConfig,
+    HRCrowdConfig,
     ObservationConfig,
     RewardConfig,
 )
+from .crowd import HRCrowdEnv, HRCrowdVectorEnv
 from .hr_crossing import HRCrossingEnv
 from .vector import HRCrossingVectorEnv
 
@@ -14,6 +17,9 @@ __all__ = [
     "HRCrossingConfig",
     "HRCrossingEnv",
     "HRCrossingVectorEnv",
+    "HRCrowdConfig",
+    "HRCrowdEnv",
+    "HRCrowdVectorEnv",
     "ObservationConfig",
     "RewardConfig",
 ]

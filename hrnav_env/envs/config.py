@@ -29,6 +29,7 @@ from ..core.geometry import MIN_PARALLEL_TOL
 from ..core.monte_carlo import MAX_SAMPLES as MC_MAX_SAMPLES
 from ..core.sigma_points import point_weights
 from ..safety.risk import RiskConfig
+from ..world.batch import MAX_PEDS
 from ..world.config import (
     PedestrianConfig,
     RobotConfig,
@@ -257,7 +258,7 @@ class HRCrossingConfig:
         """``config`` (or the defaults) with keyword overrides applied (module docstring)."""
         base = config if config is not None else cls()
         if not isinstance(base, cls):
-            raise ValueError(f"config must be an HRCrossingConfig; got {type(base).__name__}")
+            raise ValueError(f"config must be an {cls.__name__}; got {type(base).__name__}")
         extra = kwargs.pop("overrides", None)
         if extra is None:
             extra = {}
@@ -270,6 +271,7 @@ class HRCrossingConfig:
             return base
         sections: dict[str, dict] = {}
         top: dict = {}
+        top_fields = {f.name for f in dataclasses.fields(cls)} - set(_SECTIONS)
         for key, value in overrides.items():
             if not isinstance(key, str):
                 raise ValueError(f"configuration keys must be strings; got {show(key)}")
@@ -289,12 +291,12 @@ class HRCrossingConfig:
             elif key in _SHORTCUTS:
                 sec, name = _SHORTCUTS[key]
                 sections.setdefault(sec, {})[name] = value
-            elif key in _TOP_FIELDS:
+            elif key in top_fields:
                 top[key] = value
             else:
                 raise ValueError(
-                    f"unknown configuration key {key!r}; use a field of HRCrossingConfig "
-                    f"({sorted(_TOP_FIELDS | set(_SHORTCUTS))}), a section dict "
+                    f"unknown configuration key {key!r}; use a field of {cls.__name__} "
+                    f"({sorted(top_fields | set(_SHORTCUTS))}), a section dict "
                     f"({sorted(_SECTIONS)}) or a dotted name like 'pedestrian.heading_std'"
                 )
         for sec, values in sections.items():
@@ -310,6 +312,49 @@ class HRCrossingConfig:
         return dataclasses.asdict(self)
 
 
+#: Default scenario of HRCrowd-v0.
+CROWD_SCENARIO = "random"
+
+
+@dataclass(frozen=True)
+class HRCrowdConfig(HRCrossingConfig):
+    """All settings of ``HRCrowd-v0``: :class:`HRCrossingConfig`'s sections (one robot, its
+    estimator, risk, reward, observation scales) for a crowd of ``n_peds`` pedestrians.
+
+    Attributes
+    ----------
+    n_peds : int
+        Pedestrians per episode, in [1, 64] (default 5, CrowdNav's crowd size). Each has
+        its own tracker, crossing estimate and risk; the cost is the probability of at
+        least one conflict.
+    n_slots : int or None
+        Pedestrian slots of the observation, in [1, 64]; ``None`` (default) means
+        ``n_peds``. Slots hold the pedestrians in order of decreasing risk (ties: nearest
+        first); with fewer pedestrians than slots the rest are masked (mask entry 0),
+        with more, the least risky ones are left out of the observation (never of the
+        cost or the info).
+    """
+
+    scenario: ScenarioConfig = field(default_factory=lambda: ScenarioConfig(
+        name=CROWD_SCENARIO))
+    n_peds: int = 5
+    n_slots: int | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_integer(self.n_peds, "n_peds", 1, MAX_PEDS)
+        if self.n_slots is not None:
+            check_integer(self.n_slots, "n_slots", 1, MAX_PEDS)
+        if self.scenario.name == "paper" and self.n_peds > 1:
+            raise ValueError("scenario 'paper' has one fixed pedestrian: it needs n_peds = 1; "
+                             f"got n_peds = {self.n_peds}")
+
+    @property
+    def slots(self) -> int:
+        """The number of observation slots (``n_slots``, or ``n_peds`` when None)."""
+        return self.n_peds if self.n_slots is None else self.n_slots
+
+
 _SECTIONS = {
     "world": WorldConfig,
     "robot": RobotConfig,
@@ -321,7 +366,6 @@ _SECTIONS = {
     "reward": RewardConfig,
     "observation": ObservationConfig,
 }
-_TOP_FIELDS = {"action_mode", "discomfort_distance"}
 _SHORTCUTS = {
     "uncertainty": ("estimator", "uncertainty"),
     "method_params": ("estimator", "method_params"),

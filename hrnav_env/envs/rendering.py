@@ -232,6 +232,17 @@ def _finite(*values: Any) -> bool:
         return False
 
 
+def _pedestrian_layers(st: dict) -> list[dict]:
+    """The pedestrians of a state: its ``pedestrians`` list (HRCrowd-v0: dicts with
+    ``pedestrian``, ``goal``, ``estimate``, ``crossing``, ``risk``, ``trail``) or the one
+    pedestrian of the flat HRCrossing-v0 keys."""
+    if st.get("pedestrians") is not None:
+        return list(st["pedestrians"])
+    return [{"pedestrian": st["pedestrian"], "goal": st.get("pedestrian_goal"),
+             "estimate": st.get("pedestrian_estimate"), "crossing": st.get("crossing"),
+             "trail": st.get("trail_pedestrian")}]
+
+
 def _pose(d: dict | None, heading_key: str) -> tuple[float, float, float] | None:
     """``(x, y, heading)`` of a state entry such as ``robot_estimate``, or None if it is
     missing or not finite."""
@@ -668,39 +679,58 @@ class Renderer:
 
     def _draw_world(self, surf, st: dict) -> None:
         robot = st["robot"]
-        ped = st["pedestrian"]
-        est = st.get("pedestrian_estimate")
         rx, ry, rth = float(robot["x"]), float(robot["y"]), float(robot["theta"])
-        px, py, pth = float(ped["x"]), float(ped["y"]), float(ped["heading"])
+        layers = _pedestrian_layers(st)
+        many = len(layers) > 1
 
-        # personal space around the pedestrian (centre distance)
+        # personal space around each pedestrian (centre distance)
         dr = float(st.get("discomfort_radius") or 0.0)
-        if dr > 0 and _finite(px, py, dr):
-            c = self._s(px, py)
-            self._circle(surf, c, self._px(dr), fill=(*VERMILLION, 22))
-            self._circle(surf, c, self._px(dr), outline=(*VERMILLION, 110))
+        for lay in layers:
+            px, py = float(lay["pedestrian"]["x"]), float(lay["pedestrian"]["y"])
+            if dr > 0 and _finite(px, py, dr):
+                c = self._s(px, py)
+                self._circle(surf, c, self._px(dr), fill=(*VERMILLION, 22))
+                self._circle(surf, c, self._px(dr), outline=(*VERMILLION, 110))
 
         self._draw_goals(surf, st)
+        for lay in layers:
+            self._draw_pedestrian_goal(surf, lay.get("goal"))
         self._draw_trail(surf, st.get("trail_robot") or (), BLUE)
-        self._draw_trail(surf, st.get("trail_pedestrian") or (), VERMILLION)
+        for lay in layers:
+            self._draw_trail(surf, lay.get("trail") or (), VERMILLION)
 
         # predicted straight paths (from the estimates when the state carries them)
         self._pose_ray(surf, BLUE, _pose(st.get("robot_estimate"), "theta"), (rx, ry, rth))
-        tracked = _pose(est, "heading")
-        self._pose_ray(surf, VERMILLION, tracked, (px, py, pth))
+        for lay in layers:
+            ped = lay["pedestrian"]
+            self._pose_ray(surf, VERMILLION, _pose(lay.get("estimate"), "heading"),
+                           (float(ped["x"]), float(ped["y"]), float(ped["heading"])))
 
-        self._draw_crossing(surf, st.get("crossing"))
+        for lay in layers:
+            self._draw_crossing(surf, lay.get("crossing"))
 
-        self._draw_agent(surf, px, py, pth, float(ped["radius"]), float(ped.get("speed", 0.0)),
-                         VERMILLION)
-        if tracked is not None:  # tracked pose, on top: outline only
-            ex, ey, eth = tracked
-            c = self._s(ex, ey)
-            r = max(3.0, self._px(float(ped["radius"])))
-            ghost = (130, 50, 0)
-            self._circle(surf, c, r + 1, outline=ghost, width=2)
-            self._line(surf, ghost, (c[0] + r * math.cos(eth), c[1] - r * math.sin(eth)),
-                       (c[0] + (r + 7) * math.cos(eth), c[1] - (r + 7) * math.sin(eth)), 2)
+        for lay in layers:
+            ped = lay["pedestrian"]
+            px, py, pth = float(ped["x"]), float(ped["y"]), float(ped["heading"])
+            self._draw_agent(surf, px, py, pth, float(ped["radius"]),
+                             float(ped.get("speed", 0.0)), VERMILLION)
+            tracked = _pose(lay.get("estimate"), "heading")
+            if tracked is not None:  # tracked pose, on top: outline only
+                ex, ey, eth = tracked
+                c = self._s(ex, ey)
+                r = max(3.0, self._px(float(ped["radius"])))
+                ghost = (130, 50, 0)
+                self._circle(surf, c, r + 1, outline=ghost, width=2)
+                self._line(surf, ghost, (c[0] + r * math.cos(eth), c[1] - r * math.sin(eth)),
+                           (c[0] + (r + 7) * math.cos(eth), c[1] - (r + 7) * math.sin(eth)), 2)
+            if many and _finite(px, py, lay.get("risk")):
+                # each pedestrian's own risk p_k beside it (the gauge shows the combined cost)
+                c = self._s(px, py)
+                r = max(3.0, self._px(float(ped["radius"])))
+                risk = float(lay["risk"])
+                self._text(surf, f"{risk:.2f}", (c[0] + r + 3, c[1] - r - 3),
+                           _lerp_color(risk_color(min(1.0, max(0.0, risk))), BLACK, 0.35),
+                           self._font, "bottomleft")
         shield = st.get("shield")
         self._draw_agent(surf, rx, ry, rth, float(robot["radius"]), float(robot.get("v", 0.0)),
                          BLUE)
@@ -742,7 +772,8 @@ class Renderer:
             self._polygon(surf, BLUE, [top, (top[0] + fw, top[1] + 0.25 * pole),
                                        (top[0], top[1] + 0.5 * pole)], outline=BLUE)
             self._circle(surf, base, 2.5, fill=_lerp_color(BLUE, BLACK, 0.3))
-        g = st.get("pedestrian_goal")
+
+    def _draw_pedestrian_goal(self, surf, g) -> None:
         if g is not None and _finite(g[0], g[1]):
             c = self._s(float(g[0]), float(g[1]))
             a = max(6.0, self._px(0.25))

@@ -32,6 +32,10 @@ in ``info["final_obs"]`` (object array, the observation where ``info["_final_obs
 ``info["final_info"]`` (the step's info, with masks ``_key`` True for the ended envs).
 ``truncated`` is the time limit (``max_episode_steps``, the registration's 250 by
 default; None disables it), as Gymnasium's ``TimeLimit`` sets it on the single env.
+``autoreset_mode=AutoresetMode.DISABLED`` (or ``"Disabled"``) leaves ended envs as they
+ended (their rows are the ending step's); ``step`` then raises ``ResetNeeded`` until they
+are reset with ``reset(options={"reset_mask": mask})``. The single ``HRCrowd-v0`` env is
+this mode at N = 1.
 
 **Info** a dict of arrays of length N (Gymnasium's vector convention, every key ``key``
 with a boolean mask ``_key``): ``cost``, ``costs`` (``risk``, ``collision``,
@@ -92,19 +96,33 @@ class HRCrossingVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012
 
+    #: The configuration class; HRCrowdVectorEnv's is HRCrowdConfig.
+    config_class = HRCrossingConfig
+
     def __init__(self, num_envs: int = 1, config: HRCrossingConfig | None = None,
                  max_episode_steps: int | None = MAX_EPISODE_STEPS,
-                 render_mode: str | None = None, **kwargs: Any):
+                 render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP, **kwargs: Any):
         n = check_integer(num_envs, "num_envs", 1, MAX_ENVS)
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (the vector env does not render; "
-                             f"render a single HRCrossing-v0); got {render_mode!r}")
+                             f"render a single env); got {render_mode!r}")
         self.max_episode_steps = (None if max_episode_steps is None else
                                   check_integer(max_episode_steps, "max_episode_steps", 1))
-        self.config = cfg = HRCrossingConfig.from_kwargs(config, **kwargs)
+        modes = (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in modes:
+            raise ValueError(f"autoreset_mode must be one of {[m.value for m in modes]}; got "
+                             f"{show(autoreset_mode)}")
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.config = cfg = self.config_class.from_kwargs(config, **kwargs)
         self.render_mode = None
         self.num_envs = n
-        self.n_peds = k = 1
+        self.n_peds = k = getattr(cfg, "n_peds", 1)
         self.world = BatchWorld(n, k, cfg.world, cfg.robot, cfg.pedestrian, cfg.sensor,
                                 cfg.scenario)
         self.control_dt = self.world.control_dt
@@ -136,6 +154,7 @@ class HRCrossingVectorEnv(VectorEnv):
 
         m = n * k
         self._steps = np.full(n, -1, dtype=np.int64)  # -1: never reset
+        self._ended = np.zeros(n, bool)  # ended and not reset (AutoresetMode.DISABLED)
         self._v_cmd = np.zeros(n)
         self._prev_goal_dist = np.zeros(n)
         self._min_sep = np.zeros(n)
@@ -167,6 +186,10 @@ class HRCrossingVectorEnv(VectorEnv):
     def step(self, actions):
         if np.any(self._steps < 0):
             raise ResetNeeded("call reset() before step(): the episodes have not started")
+        if self._ended.any():
+            i = int(np.flatnonzero(self._ended)[0])
+            raise ResetNeeded(f"env {i}'s episode has ended (autoreset_mode DISABLED): reset "
+                              "it with reset(options={'reset_mask': mask}) before step()")
         a = self.check_actions(actions)
         w, rc = self.world, self.config.robot
         if self._unicycle:
@@ -208,7 +231,9 @@ class HRCrossingVectorEnv(VectorEnv):
         everyone = np.ones(n, bool)
         info = self._info(terms, everyone)
         done = terminated | truncated
-        if done.any():
+        if self.autoreset_mode is AutoresetMode.DISABLED:
+            self._ended |= done
+        elif done.any():
             ids = np.flatnonzero(done)
             final_obs = np.full(n, None, dtype=object)
             for i in ids.tolist():
@@ -304,6 +329,7 @@ class HRCrossingVectorEnv(VectorEnv):
         for i, sp in zip(ids.tolist(), specs, strict=True):
             self._specs[i] = sp[0] if k == 1 else sp
         self._steps[ids] = 0
+        self._ended[ids] = False
         self._success[ids] = False
         self._v_cmd[ids] = 0.0  # a standing robot's risk at reset
         self._prev_goal_dist[ids] = w.robot_goal_distance[ids]
@@ -442,11 +468,16 @@ class HRCrossingVectorEnv(VectorEnv):
                              f"{show(v_robot)} ({what})")
         pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
         risk = self._risk_terms(np.repeat(np.abs(v), k), pick).risk
-        return risk.reshape(size, k).max(axis=1)
+        return self._combined_risk(risk.reshape(size, k))
+
+    @staticmethod
+    def _combined_risk(risk: np.ndarray) -> np.ndarray:
+        """The env's cost from its pedestrians' risks ``(size, K)``; K = 1: the one risk
+        (HRCrowdVectorEnv: the probability of at least one conflict)."""
+        return risk[:, 0].copy()
 
     def _env_risk(self) -> np.ndarray:
-        # K = 1: the pedestrian's risk (for K > 1 the issue asks for P(at least one))
-        return self._s["risk"].reshape(self.num_envs, self.n_peds)[:, 0].copy()
+        return self._combined_risk(self._s["risk"].reshape(self.num_envs, self.n_peds))
 
     def _observe(self) -> np.ndarray:
         """HRCrossingEnv._observe for every env (pedestrian 0 of each env)."""
