@@ -23,22 +23,18 @@ try:
     from gymnasium.envs.registration import register, registry
 except ImportError:  # the numpy core stays usable without gymnasium
     registry = None
-if registry is not None and "HRCrossing-v0" not in registry:
-    register(
-        id="HRCrossing-v0",
-        entry_point="hrnav_env.envs.hr_crossing:HRCrossingEnv",
-        # gym.make_vec(..., vectorization_mode="vector_entry_point"): the batched env
-        vector_entry_point="hrnav_env.envs.vector:HRCrossingVectorEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
-if registry is not None and "HRCrowd-v0" not in registry:
-    register(
-        id="HRCrowd-v0",
-        entry_point="hrnav_env.envs.crowd:HRCrowdEnv",
-        vector_entry_point="hrnav_env.envs.crowd:HRCrowdVectorEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
-
+#: id -> (single-env entry point, vector entry point) of the registered environments
+ENVS = {
+    "HRCrossing-v0": ("hrnav_env.envs.hr_crossing:HRCrossingEnv",
+                      "hrnav_env.envs.vector:HRCrossingVectorEnv"),
+    "HRCrowd-v0": ("hrnav_env.envs.crowd:HRCrowdEnv", "hrnav_env.envs.crowd:HRCrowdVectorEnv"),
+}
+for _id, (_single, _vector) in ENVS.items():
+    if registry is not None and _id not in registry:
+        # gym.make_vec(..., vectorization_mode="vector_entry_point") builds the batched env
+        register(id=_id, entry_point=_single, vector_entry_point=_vector,
+                 max_episode_steps=MAX_EPISODE_STEPS)
+del _id, _single, _vector
 
 def __getattr__(name):
     # the environment classes pull in pymunk: import them on first use only
