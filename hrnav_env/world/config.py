@@ -30,7 +30,10 @@ MAPS = ("open", "corridor", "none")
 #: Pedestrian behaviours.
 BEHAVIOURS = ("ou_walker", "social_force")
 #: Scenario generators (see :mod:`hrnav_env.world.scenarios`).
-SCENARIOS = ("crossing", "paper", "head_on", "random")
+SCENARIOS = ("crossing", "paper", "head_on", "random", "circle_crossing", "square_crossing")
+#: The scenarios that place a whole crowd themselves (CrowdNav layouts); the others draw
+#: one pedestrian and :func:`hrnav_env.world.batch.sample_crowd` adds more around it.
+CROWD_SCENARIOS = ("circle_crossing", "square_crossing")
 
 
 # --------------------------------------------------------------------------------------
@@ -292,6 +295,7 @@ class PedestrianConfig:
         ``"ou_walker"``: ignores the robot. ``"social_force"``: the same walker plus a
         repulsive velocity from the robot when it is close, in front and approaching,
         which slows the pedestrian and makes it sidestep (see :mod:`hrnav_env.world.world`).
+        Either behaviour also feels the other pedestrians when ``crowd_strength > 0``.
     social_strength : float
         Peak repulsive speed at contact (m/s), in [0, 10]; 0 reproduces the ``ou_walker``
         exactly.
@@ -302,6 +306,16 @@ class PedestrianConfig:
         [0, 10].
     goal_tolerance : float
         Distance from the goal at which the pedestrian stops (m), in (0, 10].
+    crowd_strength : float
+        Repulsive speed between two pedestrians of one env at contact, dead ahead (m/s),
+        in [0, 10]; 0 (default) switches the pedestrian-pedestrian force off. Only a world
+        with several pedestrians per env uses it (:mod:`hrnav_env.world.batch.pedestrians`);
+        the single :class:`~hrnav_env.world.World` has one pedestrian and ignores it.
+    crowd_range : float
+        Decay length of that repulsion with the body-to-body gap (m), in [0.01, 10].
+    crowd_anisotropy : float
+        Weight of a neighbour right behind relative to one dead ahead (-), in [0, 1]: 1
+        is isotropic, 0 ignores everything behind.
     """
 
     radius: float = 0.3
@@ -314,6 +328,9 @@ class PedestrianConfig:
     social_range: float = 0.8
     social_sidestep: float = 0.6
     goal_tolerance: float = 0.3
+    crowd_strength: float = 0.0
+    crowd_range: float = 0.5
+    crowd_anisotropy: float = 0.5
 
     def __post_init__(self) -> None:
         self.validate()
@@ -330,6 +347,9 @@ class PedestrianConfig:
         _real(o, "social_range", self.social_range, 0.01, 10.0, "m")
         _nonneg(o, "social_sidestep", self.social_sidestep, 10.0)
         _positive(o, "goal_tolerance", self.goal_tolerance, 10.0, "m")
+        _nonneg(o, "crowd_strength", self.crowd_strength, MAX_SPEED, "m/s")
+        _real(o, "crowd_range", self.crowd_range, 0.01, 10.0, "m")
+        _real(o, "crowd_anisotropy", self.crowd_anisotropy, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -368,7 +388,7 @@ class ScenarioConfig:
     ----------
     name : str
         Default scenario of :meth:`World.reset`: ``"crossing"``, ``"paper"``,
-        ``"head_on"`` or ``"random"``.
+        ``"head_on"``, ``"random"``, ``"circle_crossing"`` or ``"square_crossing"``.
     no_conflict_share : float
         Share of ``"crossing"`` episodes drawn without a conflict (-), in [0, 1], so that
         always yielding is not optimal.
@@ -405,6 +425,17 @@ class ScenarioConfig:
         ``"random"``: minimum start-to-goal distance of each agent (m), in (0, 1000].
     wall_clearance : float
         Extra gap between a placed body and any wall, beyond its radius (m), in [0, 100].
+    circle_radius : float
+        Radius of the circle of ``"circle_crossing"`` around the floor centre (m), in
+        (0, 1000]; the robot drives from its bottom to its top in both CrowdNav scenarios.
+        Default 4 m (CrowdNav's); with the jitter, every start and goal must lie on the
+        free floor (the default 14 m floor leaves 1.85 m to spare).
+    circle_jitter : float
+        Each coordinate of a ``"circle_crossing"`` start is moved by up to
+        +-``circle_jitter`` from the circle (m), uniformly, in [0, 1000].
+    square_side : float
+        Side of the square of ``"square_crossing"`` around the floor centre (m), in
+        (0, 1000]. Default 10 m (CrowdNav's); it must lie on the free floor.
     max_attempts : int
         Rejection-sampling attempts before giving up with an error, in [1, 100000].
     """
@@ -423,6 +454,9 @@ class ScenarioConfig:
     head_on_distance_range: tuple[float, float] = (7.0, 10.0)
     random_min_distance: float = 3.0
     wall_clearance: float = 0.3
+    circle_radius: float = 4.0
+    circle_jitter: float = 0.5
+    square_side: float = 10.0
     max_attempts: int = 500
 
     def __post_init__(self) -> None:
@@ -453,6 +487,9 @@ class ScenarioConfig:
                strict_lo=True)
         _positive(o, "random_min_distance", self.random_min_distance, MAX_LENGTH, "m")
         _nonneg(o, "wall_clearance", self.wall_clearance, 100.0, "m")
+        _positive(o, "circle_radius", self.circle_radius, MAX_LENGTH, "m")
+        _nonneg(o, "circle_jitter", self.circle_jitter, MAX_LENGTH, "m")
+        _positive(o, "square_side", self.square_side, MAX_LENGTH, "m")
         _integer(o, "max_attempts", self.max_attempts, 1, 100_000)
 
 

@@ -43,6 +43,24 @@ Scenarios
     Starts and goals uniform on the free floor (starts >= 1 m apart, each goal
     >= ``random_min_distance`` from its start, straight paths clear of walls), robot
     heading uniform. Crossing/gap are those of the straight start-to-goal segments.
+``"circle_crossing"`` and ``"square_crossing"``
+    The two crowd layouts of CrowdNav (Chen et al., "Crowd-robot interaction:
+    crowd-aware robot navigation with attention-based deep reinforcement learning",
+    ICRA 2019), for any number of pedestrians (:func:`sample_crowd_layout`; a lone
+    ``World`` gets the first pedestrian). In both the robot starts at rest at the bottom
+    of a circle of radius ``circle_radius`` around the floor centre, facing its goal at
+    the top. *Circle*: a pedestrian starts on the circle at a uniform angle, each
+    coordinate moved by up to ``+-circle_jitter``, and walks to the point opposite its
+    start, so every path runs through the centre. *Square*: in a square of side
+    ``square_side`` around the centre, a pedestrian starts uniformly in its left or right
+    half (even odds) and walks to a uniform point of the other half. Every pedestrian's
+    speed is uniform in ``speed_range``. A draw is rejected and repeated when its path is
+    not on the free floor (so on the corridor map only the arms are used), when its start
+    is closer than the robot-pedestrian start distance to the robot's start or its goal
+    to the robot's goal, or when its start (goal) is closer than two radii plus
+    :data:`MIN_START_GAP` to another pedestrian's start (goal). Crossing, arrival gap
+    and conflict are those of the straight segments, as for ``"random"``; in the circle
+    the paths cross at the centre unless parallel.
 """
 
 from __future__ import annotations
@@ -52,7 +70,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import check_integer, show
 from .config import (
+    CROWD_SCENARIOS,
     SCENARIOS,
     PedestrianConfig,
     RobotConfig,
@@ -379,34 +399,150 @@ def _random(rng: np.random.Generator, ctx: _Ctx) -> ScenarioSpec:
             continue
         th_r = wrap_angle(-math.pi + _TWO_PI * th_u)
         v_h = _lerp(ctx.pc.speed_range, v_u)
-        phi_r = math.atan2(rg[1] - rs[1], rg[0] - rs[0])
-        phi_h = math.atan2(hg[1] - hs[1], hg[0] - hs[0])
-        cr = ray_crossing(rs[0], rs[1], phi_r, hs[0], hs[1], phi_h)
-        gap, crossing = math.inf, None
-        if cr is not None:
-            xc, yc, s_r, s_h = cr
-            len_r = math.hypot(rg[0] - rs[0], rg[1] - rs[1])
-            len_h = math.hypot(hg[0] - hs[0], hg[1] - hs[1])
-            if 0.0 <= s_r <= len_r and 0.0 <= s_h <= len_h:
-                crossing = (xc, yc)
-                gap = (ctx.t_robot(s_r) - s_h / v_h) if v_h > 0.0 else -math.inf
-        return ScenarioSpec(
-            name="random",
-            robot_start=(rs[0], rs[1], th_r),
-            robot_goal=rg,
-            ped_start=hs,
-            ped_goal=hg,
-            ped_speed=v_h,
-            arrival_gap=gap,
-            conflict=crossing is not None and abs(gap) <= sc.max_gap,
-            crossing=crossing,
-        )
+        return _segment_spec(ctx, "random", (rs[0], rs[1], th_r), rg, hs, hg, v_h)
     raise ctx.give_up("random")
 
 
+def _segment_spec(ctx: _Ctx, name: str, robot_start, rg, hs, hg, v_h: float) -> ScenarioSpec:
+    """The spec of two straight start-to-goal walks, with the crossing, arrival gap and
+    conflict flag of the segments (not of the infinite lines): no crossing when the
+    segments miss each other; a gap of -inf for a pedestrian that stands still."""
+    rs = robot_start
+    phi_r = math.atan2(rg[1] - rs[1], rg[0] - rs[0])
+    phi_h = math.atan2(hg[1] - hs[1], hg[0] - hs[0])
+    cr = ray_crossing(rs[0], rs[1], phi_r, hs[0], hs[1], phi_h)
+    gap, crossing = math.inf, None
+    if cr is not None:
+        xc, yc, s_r, s_h = cr
+        len_r = math.hypot(rg[0] - rs[0], rg[1] - rs[1])
+        len_h = math.hypot(hg[0] - hs[0], hg[1] - hs[1])
+        if 0.0 <= s_r <= len_r and 0.0 <= s_h <= len_h:
+            crossing = (xc, yc)
+            gap = (ctx.t_robot(s_r) - s_h / v_h) if v_h > 0.0 else -math.inf
+    return ScenarioSpec(
+        name=name,
+        robot_start=robot_start,
+        robot_goal=rg,
+        ped_start=hs,
+        ped_goal=hg,
+        ped_speed=v_h,
+        arrival_gap=gap,
+        conflict=crossing is not None and abs(gap) <= ctx.sc.max_gap,
+        crossing=crossing,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# CrowdNav layouts: K pedestrians placed together
+# --------------------------------------------------------------------------------------
+
+
+def _crowd_robot(ctx: _Ctx, name: str):
+    """Robot start pose and goal of both CrowdNav layouts: from the bottom of the circle
+    to its top, heading straight at the goal."""
+    fm, r = ctx.fm, ctx.sc.circle_radius
+    rs, rg = (fm.cx, fm.cy - r), (fm.cx, fm.cy + r)
+    if not fm.segment_free(rs[0], rs[1], rg[0], rg[1], ctx.m_r):
+        raise ValueError(
+            f"scenario {name!r} does not fit this floor: the robot drives from "
+            f"({rs[0]:g}, {rs[1]:g}) to ({rg[0]:g}, {rg[1]:g}) across the floor centre, so "
+            f"ScenarioConfig.circle_radius ({r:g} m) plus the robot's radius and the wall "
+            f"clearance ({ctx.m_r:g} m) must fit in half the floor ({fm.half:g} m) and in "
+            "the map's free space")
+    return (rs[0], rs[1], 0.5 * math.pi), rg
+
+
+def _check_extent(ctx: _Ctx, name: str, extent: float, fields: str) -> None:
+    """Pedestrian starts and goals reach ``extent`` (m) from the floor centre in x and y:
+    that square (grown by the pedestrian's margin) must lie on the floor, or the draws
+    would no longer be uniform over the layout."""
+    if extent + ctx.m_h > ctx.fm.half:
+        raise ValueError(
+            f"scenario {name!r} does not fit this floor: {fields} put pedestrians up to "
+            f"{extent:g} m from the floor centre, and with the pedestrian's radius and the "
+            f"wall clearance ({ctx.m_h:g} m) that must be <= half the floor "
+            f"({ctx.fm.half:g} m); got {extent + ctx.m_h:g} m")
+
+
+def _circle_draw(rng: np.random.Generator, ctx: _Ctx):
+    fm, sc = ctx.fm, ctx.sc
+    r, jit = sc.circle_radius, sc.circle_jitter
+    u = rng.random(4).tolist()
+    a = _TWO_PI * u[0]
+    hs = (fm.cx + r * math.cos(a) + jit * (2.0 * u[1] - 1.0),
+          fm.cy + r * math.sin(a) + jit * (2.0 * u[2] - 1.0))
+    # the point opposite the (jittered) start: every path runs through the centre
+    hg = (fm.cx - (hs[0] - fm.cx), fm.cy - (hs[1] - fm.cy))
+    return hs, hg, _lerp(ctx.pc.speed_range, u[3])
+
+
+def _square_draw(rng: np.random.Generator, ctx: _Ctx):
+    fm = ctx.fm
+    h = 0.5 * ctx.sc.square_side
+    u = rng.random(6).tolist()
+    side = 1.0 if u[0] < 0.5 else -1.0  # start in the right or the left half
+    hs = (fm.cx + side * h * u[1], fm.cy + h * (2.0 * u[2] - 1.0))
+    hg = (fm.cx - side * h * u[3], fm.cy + h * (2.0 * u[4] - 1.0))
+    return hs, hg, _lerp(ctx.pc.speed_range, u[5])
+
+
+#: name -> (one pedestrian's draw, how far from the centre its points reach, the fields)
+_LAYOUTS = {
+    "circle_crossing": (_circle_draw, lambda sc: sc.circle_radius + sc.circle_jitter,
+                        "ScenarioConfig.circle_radius + circle_jitter"),
+    "square_crossing": (_square_draw, lambda sc: 0.5 * sc.square_side,
+                        "ScenarioConfig.square_side / 2"),
+}
+
+
+def _layout(rng: np.random.Generator, ctx: _Ctx, name: str, k: int
+            ) -> tuple[ScenarioSpec, ...]:
+    """``k`` pedestrians of a CrowdNav layout around one robot, drawn one after the other
+    (so the first ``j`` of a draw of ``k`` are the draw of ``j``), each by rejection."""
+    draw, extent, fields = _LAYOUTS[name]
+    _check_extent(ctx, name, extent(ctx.sc), fields)
+    robot_start, rg = _crowd_robot(ctx, name)
+    rs = robot_start[:2]
+    fm, m_h = ctx.fm, ctx.m_h
+    ped_gap = 2.0 * ctx.pc.radius + MIN_START_GAP
+    specs: list[ScenarioSpec] = []
+    for j in range(k):
+        for _ in range(ctx.sc.max_attempts):
+            hs, hg, v_h = draw(rng, ctx)
+            if not fm.segment_free(hs[0], hs[1], hg[0], hg[1], m_h):
+                continue
+            if (math.dist(hs, rs) < ctx.min_start or math.dist(hg, rg) < ctx.min_start
+                    or any(math.dist(hs, o.ped_start) < ped_gap
+                           or math.dist(hg, o.ped_goal) < ped_gap for o in specs)):
+                continue
+            specs.append(_segment_spec(ctx, name, robot_start, rg, hs, hg, v_h))
+            break
+        else:
+            raise RuntimeError(
+                f"scenario {name!r}: no place for pedestrian {j} of {k} in "
+                f"{ctx.sc.max_attempts} attempts on this floor (map {fm.kind!r}); use fewer "
+                "pedestrians, a larger layout or a larger floor")
+    return tuple(specs)
+
+
+def _circle_crossing(rng: np.random.Generator, ctx: _Ctx) -> ScenarioSpec:
+    return _layout(rng, ctx, "circle_crossing", 1)[0]
+
+
+def _square_crossing(rng: np.random.Generator, ctx: _Ctx) -> ScenarioSpec:
+    return _layout(rng, ctx, "square_crossing", 1)[0]
+
+
 _GENERATORS = {"crossing": _crossing, "paper": _paper, "head_on": _head_on,
-               "random": _random}
+               "random": _random, "circle_crossing": _circle_crossing,
+               "square_crossing": _square_crossing}
 assert set(_GENERATORS) == set(SCENARIOS)
+assert set(_LAYOUTS) == set(CROWD_SCENARIOS)
+
+
+def _check_rng(rng) -> None:
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
 
 
 def sample_scenario(rng: np.random.Generator, name: str, scenario: ScenarioConfig,
@@ -414,12 +550,30 @@ def sample_scenario(rng: np.random.Generator, name: str, scenario: ScenarioConfi
                     floor: FloorMap) -> ScenarioSpec:
     """Draw one episode of scenario ``name`` using only ``rng``.
 
-    Raises ``ValueError`` for an unknown name (or the paper scenario on a floor it does
-    not fit) and ``RuntimeError`` if rejection sampling finds no valid episode.
+    Raises ``ValueError`` for an unknown name (or the paper and CrowdNav scenarios on a
+    floor they do not fit) and ``RuntimeError`` if rejection sampling finds no valid
+    episode. A CrowdNav layout gives its first pedestrian (that of
+    :func:`sample_crowd_layout` with ``k = 1``).
     """
     gen = _GENERATORS.get(name)
     if gen is None:
         raise ValueError(f"scenario must be one of {SCENARIOS}; got {name!r}")
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+    _check_rng(rng)
     return gen(rng, _Ctx(scenario, robot, pedestrian, floor))
+
+
+def sample_crowd_layout(rng: np.random.Generator, name: str, k: int, scenario: ScenarioConfig,
+                        robot: RobotConfig, pedestrian: PedestrianConfig,
+                        floor: FloorMap) -> tuple[ScenarioSpec, ...]:
+    """``k`` pedestrians of the CrowdNav layout ``name`` (one of :data:`CROWD_SCENARIOS`)
+    around one robot, using only ``rng``; one :class:`ScenarioSpec` per pedestrian, all
+    with the same robot start and goal. ``k = 1`` gives ``(sample_scenario(...),)``.
+
+    Raises ``ValueError`` for another name, ``k < 1`` or a layout that does not fit the
+    floor, and ``RuntimeError`` when a pedestrian finds no place.
+    """
+    if name not in CROWD_SCENARIOS:
+        raise ValueError(f"name must be one of {CROWD_SCENARIOS}; got {show(name)}")
+    k = check_integer(k, "k", 1)
+    _check_rng(rng)
+    return _layout(rng, _Ctx(scenario, robot, pedestrian, floor), name, k)

@@ -1,5 +1,8 @@
 """Episodes with K pedestrians against one robot, drawn with the existing scenario sampler.
 
+The CrowdNav layouts (``"circle_crossing"``, ``"square_crossing"``) place a whole crowd
+themselves: :func:`sample_crowd` hands them to
+:func:`~hrnav_env.world.scenarios.sample_crowd_layout`. For the other scenarios,
 :func:`sample_crowd` draws one episode with :func:`~hrnav_env.world.scenarios.sample_scenario`
 (robot and pedestrian 0, so K = 1 is exactly that draw), then for each further pedestrian
 draws another episode of the same scenario and moves it rigidly (rotation + translation)
@@ -16,9 +19,16 @@ import math
 
 import numpy as np
 
-from ..config import PedestrianConfig, RobotConfig, ScenarioConfig
+from ..._validate import check_integer
+from ..config import CROWD_SCENARIOS, PedestrianConfig, RobotConfig, ScenarioConfig
 from ..maps import FloorMap
-from ..scenarios import MIN_START_GAP, ScenarioSpec, _Ctx, sample_scenario
+from ..scenarios import (
+    MIN_START_GAP,
+    ScenarioSpec,
+    _Ctx,
+    sample_crowd_layout,
+    sample_scenario,
+)
 
 
 def _moved(spec: ScenarioSpec, onto: ScenarioSpec) -> ScenarioSpec:
@@ -50,9 +60,12 @@ def sample_crowd(rng: np.random.Generator, name: str, k: int, scenario: Scenario
                  floor: FloorMap) -> tuple[ScenarioSpec, ...]:
     """``k`` specs sharing one robot (see the module docstring), drawn from ``rng`` only.
 
-    Raises ``ValueError`` for the ``"paper"`` scenario with ``k > 1`` (its one pedestrian
-    is fixed) and ``RuntimeError`` when no valid pedestrian is found.
+    Raises ``ValueError`` for ``k < 1`` and the ``"paper"`` scenario with ``k > 1`` (its
+    one pedestrian is fixed) and ``RuntimeError`` when no valid pedestrian is found.
     """
+    k = check_integer(k, "k", 1)
+    if name in CROWD_SCENARIOS:
+        return sample_crowd_layout(rng, name, k, scenario, robot, pedestrian, floor)
     first = sample_scenario(rng, name, scenario, robot, pedestrian, floor)
     specs = [first]
     if k == 1:

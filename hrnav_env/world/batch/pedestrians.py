@@ -13,8 +13,26 @@ floating-point operations in the same order:
 * :class:`RobotAvoidingWalker` (``"social_force"``): the walker plus World's velocity-level
   repulsion from the robot of its own env.
 
-A social-force model with pedestrian-pedestrian terms (issue 10) fits the same interface:
-it gets every pedestrian of an env in one row of ``(N, K)`` arrays.
+With ``PedestrianConfig.crowd_strength > 0`` and more than one pedestrian per env, either
+model is wrapped in a :class:`CrowdWalker`, which adds a repulsion from the other
+pedestrians of the same env (:func:`crowd_push`). It follows the social force model of
+Helbing & Molnar ("Social force model for pedestrian dynamics", Phys. Rev. E 51, 1995):
+each neighbour ``j`` pushes pedestrian ``i`` away along the unit vector ``n_ij`` from
+``j`` to ``i``, with a strength that falls off exponentially with the gap between the
+bodies and counts more when ``j`` is in front of ``i`` than when it is behind. As for the
+robot term here, it is applied at the level of velocities (a quasi-static social force)::
+
+    v_i = v_H u(psi_i) [+ robot term] + sum_j A exp(-gap_ij / B) w_ij n_ij,
+    w_ij = lambda + (1 - lambda) (1 + cos phi_ij) / 2,     then |v_i| capped at v_H
+
+with ``A = crowd_strength``, ``B = crowd_range``, ``lambda = crowd_anisotropy``, ``phi_ij``
+the angle between ``i``'s intended walking direction ``u(psi_i)`` and the direction to
+``j`` (``w = 1`` dead ahead, ``lambda`` right behind) and ``gap`` clipped at 0 while the
+bodies overlap (the contact response then separates them). The pair terms are ``(N, K,
+K)`` arrays, so a pedestrian only ever feels those of its own env. A pedestrian at its goal
+stays where it is but still repels the others. With one pedestrian per env, or strength
+0, :func:`make_model` returns the plain model: trajectories are bit for bit those without
+the crowd term.
 """
 
 from __future__ import annotations
@@ -57,10 +75,12 @@ class OUWalker(PedestrianModel):
     """Preferred speed along the goal direction plus the OU offset ``peds.offset``."""
 
     def velocity(self, peds, robot):
-        self._moving, ex, ey = self._aim(peds)
-        return self._walk(peds, ex, ey)
+        moving, ex, ey = self._aim(peds)
+        return self._walk(peds, moving, ex, ey)
 
     def _aim(self, peds: PedestrianState):
+        """Which pedestrians still walk, and the unit vector of their intended heading
+        (goal direction + OU offset, written to ``peds.heading``)."""
         dx = peds.goal_x - peds.x
         dy = peds.goal_y - peds.y
         moving = ~peds.at_goal
@@ -71,10 +91,29 @@ class OUWalker(PedestrianModel):
         np.copyto(peds.heading, np.arctan2(dy, dx) + peds.offset, where=moving)
         return moving, np.cos(peds.heading), np.sin(peds.heading)
 
-    def _walk(self, peds, ex, ey):
-        moving = self._moving
+    @staticmethod
+    def _walk(peds, moving, ex, ey):
         vp = peds.preferred_speed
         return np.where(moving, vp * ex, 0.0), np.where(moving, vp * ey, 0.0)
+
+    def _push(self, peds, robot, moving, ex, ey, pvx, pvy):
+        """Velocities with this model's repulsion added, and where it acted (None: nowhere;
+        the speed is capped and the heading follows the velocity there)."""
+        return pvx, pvy, None
+
+
+def _cap(peds: PedestrianState, pvx, pvy, act):
+    """Speeds above the preferred one scaled down to it where ``act``; the heading turned
+    to the velocity there (World's rule)."""
+    vp = peds.preferred_speed
+    sp2 = pvx * pvx + pvy * pvy
+    cap = act & (sp2 > vp * vp)
+    if cap.any():
+        c = np.where(cap, vp / np.sqrt(np.where(cap, sp2, 1.0)), 1.0)
+        pvx = np.where(cap, pvx * c, pvx)
+        pvy = np.where(cap, pvy * c, pvy)
+    np.copyto(peds.heading, np.arctan2(pvy, pvx), where=act & (sp2 > 1e-18))
+    return pvx, pvy
 
 
 class RobotAvoidingWalker(OUWalker):
@@ -82,16 +121,21 @@ class RobotAvoidingWalker(OUWalker):
     slows down and sidesteps when the robot is close, ahead and approaching."""
 
     def velocity(self, peds, robot):
-        pc = self.config
         moving, ex, ey = self._aim(peds)
-        self._moving = moving
-        pvx, pvy = self._walk(peds, ex, ey)
+        pvx, pvy = self._walk(peds, moving, ex, ey)
+        pvx, pvy, act = self._push(peds, robot, moving, ex, ey, pvx, pvy)
+        if act is None:
+            return pvx, pvy
+        return _cap(peds, pvx, pvy, act)
+
+    def _push(self, peds, robot, moving, ex, ey, pvx, pvy):
+        pc = self.config
         nx = peds.x - robot.x
         ny = peds.y - robot.y
         dist = np.hypot(nx, ny)
         near = moving & (dist > 1e-9)
         if not near.any():
-            return pvx, pvy
+            return pvx, pvy, None
         safe = np.where(near, dist, 1.0)
         nx = nx / safe
         ny = ny / safe
@@ -100,7 +144,7 @@ class RobotAvoidingWalker(OUWalker):
         closing = (nx * robot.vx + ny * robot.vy - vp * ne) / SOCIAL_CLOSING_REF
         act = near & (closing > 0.0) & (ne < 1.0)
         if not act.any():
-            return pvx, pvy
+            return pvx, pvy, None
         gap = dist - (self.robot_radius + pc.radius)
         amp = (pc.social_strength * np.exp(-np.maximum(gap, 0.0) * (1.0 / pc.social_range))
                * 0.5 * (1.0 - ne) * np.minimum(closing, 1.0))
@@ -108,19 +152,68 @@ class RobotAvoidingWalker(OUWalker):
         s = np.where(ex * ny - ey * nx > 0.0, side, -side)
         pvx = np.where(act, pvx + amp * (nx - s * ey), pvx)
         pvy = np.where(act, pvy + amp * (ny + s * ex), pvy)
-        sp2 = pvx * pvx + pvy * pvy
-        cap = act & (sp2 > vp * vp)
-        if cap.any():
-            c = np.where(cap, vp / np.sqrt(np.where(cap, sp2, 1.0)), 1.0)
-            pvx = np.where(cap, pvx * c, pvx)
-            pvy = np.where(cap, pvy * c, pvy)
-        np.copyto(peds.heading, np.arctan2(pvy, pvx), where=act & (sp2 > 1e-18))
-        return pvx, pvy
+        return pvx, pvy, act
+
+
+def crowd_push(x: np.ndarray, y: np.ndarray, ex: np.ndarray, ey: np.ndarray,
+               moving: np.ndarray, pedestrian: PedestrianConfig
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Repulsive velocity on each pedestrian from the others of its env (module docstring).
+
+    ``x``, ``y``: positions (m), ``ex``, ``ey``: unit intended headings, ``moving``: which
+    pedestrians walk (only they are pushed); all of shape ``(N, K)``. Returns ``(dvx, dvy,
+    felt)``, ``(N, K)`` each: the summed push (m/s, 0 where not felt) and which pedestrians
+    feel one. A neighbour at the same spot (within 1e-9 m) has no direction and pushes
+    nothing (the contact response separates the bodies).
+    """
+    pc = pedestrian
+    # pair (i, j) of env e lives at [e, i, j]; n_ij points from j to i
+    dx = x[:, :, None] - x[:, None, :]
+    dy = y[:, :, None] - y[:, None, :]
+    dist = np.hypot(dx, dy)
+    pair = (dist > 1e-9) & moving[:, :, None]  # also drops i == j
+    safe = np.where(pair, dist, 1.0)
+    nx = dx / safe
+    ny = dy / safe
+    # cos of the angle between i's heading and the direction i -> j (that is -n_ij)
+    ahead = -(nx * ex[:, :, None] + ny * ey[:, :, None])
+    lam = float(pc.crowd_anisotropy)
+    weight = lam + (1.0 - lam) * 0.5 * (1.0 + ahead)
+    gap = dist - 2.0 * pc.radius
+    amp = np.where(pair, pc.crowd_strength * np.exp(-np.maximum(gap, 0.0) / pc.crowd_range)
+                   * weight, 0.0)
+    return (amp * nx).sum(axis=2), (amp * ny).sum(axis=2), pair.any(axis=2)
+
+
+class CrowdWalker(PedestrianModel):
+    """A model plus the pedestrian-pedestrian repulsion of :func:`crowd_push`, the sum
+    capped at the preferred speed (module docstring). With one pedestrian per env it is
+    exactly the wrapped model."""
+
+    def __init__(self, base: OUWalker):
+        super().__init__(base.config, base.robot_radius)
+        self.base = base
+
+    def velocity(self, peds, robot):
+        base = self.base
+        if peds.x.shape[1] < 2:
+            return base.velocity(peds, robot)
+        moving, ex, ey = base._aim(peds)
+        pvx, pvy = base._walk(peds, moving, ex, ey)
+        pvx, pvy, act = base._push(peds, robot, moving, ex, ey, pvx, pvy)
+        dvx, dvy, felt = crowd_push(peds.x, peds.y, ex, ey, moving, self.config)
+        pvx = np.where(felt, pvx + dvx, pvx)
+        pvy = np.where(felt, pvy + dvy, pvy)
+        return _cap(peds, pvx, pvy, felt if act is None else felt | act)
 
 
 def make_model(pedestrian: PedestrianConfig, robot_radius: float) -> PedestrianModel:
     """The model of ``pedestrian.behaviour`` (World's rule: ``"social_force"`` with strength
-    0 is the plain walker)."""
+    0 is the plain walker), wrapped in :class:`CrowdWalker` when ``crowd_strength > 0``."""
     if pedestrian.behaviour == "social_force" and pedestrian.social_strength > 0.0:
-        return RobotAvoidingWalker(pedestrian, robot_radius)
-    return OUWalker(pedestrian, robot_radius)
+        model = RobotAvoidingWalker(pedestrian, robot_radius)
+    else:
+        model = OUWalker(pedestrian, robot_radius)
+    if pedestrian.crowd_strength > 0.0:
+        return CrowdWalker(model)
+    return model
