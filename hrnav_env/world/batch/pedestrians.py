@@ -19,8 +19,10 @@ pedestrians of the same env (:func:`crowd_push`). It follows the social force mo
 Helbing & Molnar ("Social force model for pedestrian dynamics", Phys. Rev. E 51, 1995):
 each neighbour ``j`` pushes pedestrian ``i`` away along the unit vector ``n_ij`` from
 ``j`` to ``i``, with a strength that falls off exponentially with the gap between the
-bodies and counts more when ``j`` is in front of ``i`` than when it is behind. As for the
-robot term here, it is applied at the level of velocities (a quasi-static social force)::
+bodies and counts more when ``j`` is in front of ``i`` than when it is behind (Helbing &
+Molnar scale down what lies outside the field of view by a constant; here the weight
+changes smoothly with the angle). As for the robot term here, it is applied at the level
+of velocities (a quasi-static social force)::
 
     v_i = v_H u(psi_i) [+ robot term] + sum_j A exp(-gap_ij / B) w_ij n_ij,
     w_ij = lambda + (1 - lambda) (1 + cos phi_ij) / 2,     then |v_i| capped at v_H
@@ -28,11 +30,12 @@ robot term here, it is applied at the level of velocities (a quasi-static social
 with ``A = crowd_strength``, ``B = crowd_range``, ``lambda = crowd_anisotropy``, ``phi_ij``
 the angle between ``i``'s intended walking direction ``u(psi_i)`` and the direction to
 ``j`` (``w = 1`` dead ahead, ``lambda`` right behind) and ``gap`` clipped at 0 while the
-bodies overlap (the contact response then separates them). The pair terms are ``(N, K,
-K)`` arrays, so a pedestrian only ever feels those of its own env. A pedestrian at its goal
-stays where it is but still repels the others. With one pedestrian per env, or strength
-0, :func:`make_model` returns the plain model: trajectories are bit for bit those without
-the crowd term.
+bodies overlap (the contact response then separates them). The pair terms are arrays
+over (neighbour, env, pedestrian), ``(K, N, K)``, with no loop over envs, so a pedestrian
+only ever feels those of its own env. A pedestrian at its goal
+stays where it is but still repels the others. With strength 0 :func:`make_model`
+returns the plain model, and with one pedestrian per env :class:`CrowdWalker` hands over
+to it: trajectories are then bit for bit those without the crowd term.
 """
 
 from __future__ import annotations
@@ -157,32 +160,45 @@ class RobotAvoidingWalker(OUWalker):
 
 def crowd_push(x: np.ndarray, y: np.ndarray, ex: np.ndarray, ey: np.ndarray,
                moving: np.ndarray, pedestrian: PedestrianConfig
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Repulsive velocity on each pedestrian from the others of its env (module docstring).
 
     ``x``, ``y``: positions (m), ``ex``, ``ey``: unit intended headings, ``moving``: which
-    pedestrians walk (only they are pushed); all of shape ``(N, K)``. Returns ``(dvx, dvy,
-    felt)``, ``(N, K)`` each: the summed push (m/s, 0 where not felt) and which pedestrians
-    feel one. A neighbour at the same spot (within 1e-9 m) has no direction and pushes
-    nothing (the contact response separates the bodies).
+    pedestrians walk (only they are pushed); all of shape ``(N, K)``. Returns ``(dvx,
+    dvy)`` of shape ``(N, K)``: the summed push (m/s), 0 where not moving. A neighbour at
+    exactly the same spot has no direction and pushes nothing (the contact response
+    separates the bodies); one nearer than 1e-9 m pushes by at most its full amplitude.
     """
     pc = pedestrian
-    # pair (i, j) of env e lives at [e, i, j]; n_ij points from j to i
-    dx = x[:, :, None] - x[:, None, :]
-    dy = y[:, :, None] - y[:, None, :]
-    dist = np.hypot(dx, dy)
-    pair = (dist > 1e-9) & moving[:, :, None]  # also drops i == j
-    safe = np.where(pair, dist, 1.0)
-    nx = dx / safe
-    ny = dy / safe
-    # cos of the angle between i's heading and the direction i -> j (that is -n_ij)
-    ahead = -(nx * ex[:, :, None] + ny * ey[:, :, None])
+    # pair terms as [j, e, i]: neighbour j of pedestrian i in env e, ``(dx, dy)`` from j
+    # to i. j leads so the sum over neighbours adds contiguous blocks (numpy is slow at
+    # reducing a short last axis); in-place steps keep the temporaries few.
+    dx = x[None, :, :] - x.T[:, :, None]
+    dy = y[None, :, :] - y.T[:, :, None]
+    d = dx * dx
+    d += dy * dy
+    np.sqrt(d, out=d)
+    # 1 / distance, bounded: j == i (dx = dy = 0) then adds exactly 0, without a mask
+    inv = np.maximum(d, 1e-9)
+    np.divide(1.0, inv, out=inv)
+    # anisotropy lambda + (1 - lambda) (1 + cos phi) / 2, cos phi = -n_ij . u(psi_i)
     lam = float(pc.crowd_anisotropy)
-    weight = lam + (1.0 - lam) * 0.5 * (1.0 + ahead)
-    gap = dist - 2.0 * pc.radius
-    amp = np.where(pair, pc.crowd_strength * np.exp(-np.maximum(gap, 0.0) / pc.crowd_range)
-                   * weight, 0.0)
-    return (amp * nx).sum(axis=2), (amp * ny).sum(axis=2), pair.any(axis=2)
+    c1 = -0.5 * (1.0 - lam)
+    w = dx * (c1 * ex)
+    w += dy * (c1 * ey)
+    w *= inv
+    w += 0.5 * (1.0 + lam)
+    # strength exp(-max(gap, 0) / range) w / distance, in d's buffer
+    np.subtract(2.0 * pc.radius, d, out=d)
+    d *= 1.0 / pc.crowd_range
+    np.minimum(d, 0.0, out=d)
+    np.exp(d, out=d)
+    d *= w
+    d *= inv
+    d *= pc.crowd_strength
+    dx *= d
+    dy *= d
+    return np.where(moving, dx.sum(axis=0), 0.0), np.where(moving, dy.sum(axis=0), 0.0)
 
 
 class CrowdWalker(PedestrianModel):
@@ -200,11 +216,13 @@ class CrowdWalker(PedestrianModel):
             return base.velocity(peds, robot)
         moving, ex, ey = base._aim(peds)
         pvx, pvy = base._walk(peds, moving, ex, ey)
-        pvx, pvy, act = base._push(peds, robot, moving, ex, ey, pvx, pvy)
-        dvx, dvy, felt = crowd_push(peds.x, peds.y, ex, ey, moving, self.config)
-        pvx = np.where(felt, pvx + dvx, pvx)
-        pvy = np.where(felt, pvy + dvy, pvy)
-        return _cap(peds, pvx, pvy, felt if act is None else felt | act)
+        pvx, pvy, _ = base._push(peds, robot, moving, ex, ey, pvx, pvy)
+        dvx, dvy = crowd_push(peds.x, peds.y, ex, ey, moving, self.config)
+        pvx = pvx + dvx
+        pvy = pvy + dvy
+        # the push never vanishes (exponential), so every walking pedestrian feels it
+        # (the robot term only acts on walking ones too): cap them all
+        return _cap(peds, pvx, pvy, moving)
 
 
 def make_model(pedestrian: PedestrianConfig, robot_radius: float) -> PedestrianModel:
