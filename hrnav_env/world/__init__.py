@@ -2,11 +2,14 @@
 
 Imports numpy and pymunk only (no gymnasium, no pygame). The environment builds a
 :class:`World` from the five config dataclasses, calls :meth:`World.reset` with its
-``np_random`` and :meth:`World.step` once per action.
+``np_random`` and :meth:`World.step` once per action. :mod:`hrnav_env.world.batch` steps N
+such worlds with K pedestrians each (crowds: :func:`sample_crowd_layout` for the CrowdNav
+layouts of :data:`CROWD_SCENARIOS`).
 """
 
 from .config import (
     BEHAVIOURS,
+    CROWD_SCENARIOS,
     MAPS,
     SCENARIOS,
     PedestrianConfig,
@@ -22,12 +25,14 @@ from .scenarios import (
     PAPER_ROBOT,
     ScenarioSpec,
     robot_arrival_time,
+    sample_crowd_layout,
     sample_scenario,
 )
 from .world import World
 
 __all__ = [
     "BEHAVIOURS",
+    "CROWD_SCENARIOS",
     "MAPS",
     "PAPER_HUMAN",
     "PAPER_ROBOT",
@@ -42,5 +47,6 @@ __all__ = [
     "WorldConfig",
     "check_compatible",
     "robot_arrival_time",
+    "sample_crowd_layout",
     "sample_scenario",
 ]
