@@ -335,6 +335,17 @@ def test_layouts_follow_the_configured_size():
         _check_layout("square_crossing", square, args)
 
 
+@pytest.mark.parametrize("name", CROWD_SCENARIOS)
+def test_layouts_with_standing_pedestrians_report_no_conflict(name):
+    w = World(pedestrian=PedestrianConfig(speed_range=(0.0, 0.0)),
+              scenario=ScenarioConfig(name=name))
+    args = (w.scenario_config, w.robot_config, w.pedestrian_config, w.floor)
+    for seed in range(20):
+        for s in sample_crowd(np.random.default_rng(seed), name, 3, *args):
+            assert s.ped_speed == 0.0 and not s.conflict
+            assert s.arrival_gap == (-math.inf if s.crossing is not None else math.inf)
+
+
 def test_layouts_that_do_not_fit_the_floor_raise_naming_the_field():
     with pytest.raises(ValueError, match="circle_radius"):
         World(scenario=ScenarioConfig(name="circle_crossing", circle_radius=6.5))

@@ -111,7 +111,8 @@ class ScenarioSpec:
         Preferred walking speed of this episode (m/s).
     arrival_gap : float
         ``t_R - t_H`` at the crossing of the straight paths (s), > 0 when the pedestrian
-        is first; ``math.inf`` when the paths do not cross ahead of both.
+        is first; ``math.inf`` when the paths do not cross ahead of both, ``-math.inf``
+        when they do but the pedestrian stands still (speed 0).
     conflict : bool
         The paths cross ahead of both and ``|arrival_gap| <= ScenarioConfig.max_gap``.
     crossing : (x, y) or None
