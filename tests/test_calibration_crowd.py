@@ -15,7 +15,7 @@ def test_rollouts_pair_each_step_with_every_pedestrians_event():
     # the recorded cost is the at-least-one combination of the recorded risks
     np.testing.assert_allclose(r["cost"], 1 - np.prod(1 - r["risk"], axis=1), atol=1e-12)
     s = score_crowd(r)
-    assert s["combined"]["n"] == n and s["per_pedestrian"]["n"] == 3 * n
+    assert s["combined"]["n"] == n and s["per_pedestrian"]["n"] == r["known"].sum()
     assert s["combined"]["base_rate"] == pytest.approx(r["event"].any(axis=1).mean())
     # a union is at least as likely as its likeliest member
     assert (r["cost"] >= r["risk"].max(axis=1) - 1e-12).all()

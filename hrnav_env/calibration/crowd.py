@@ -8,7 +8,8 @@ events. This study checks that, and each pedestrian's risk on its own:
   falls below ``risk.margin`` at this step or within ``risk.horizon``" (the OR over ``k``
   of :func:`hrnav_env.safety.risk.conflict_event`, the one definition);
 * **per pedestrian**: each step's ``p_k`` against pedestrian ``k``'s own event, pooled over
-  pedestrians;
+  pedestrians, where that event is known (a collision with another pedestrian ends the
+  episode and censors the rest);
 * **max**: ``max_k p_k`` against the combined event, the baseline that ignores that
   several pedestrians add up (a lower bound of the probability of a union).
 
@@ -42,7 +43,9 @@ SCORES = ("combined", "max", "per_pedestrian")
 def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str = "go_to_goal",
                    **env_kwargs) -> dict[str, np.ndarray]:
     """Roll out ``episodes`` HRCrowd-v0 episodes (seeds ``seed_start + i``); per kept step:
-    ``cost`` (N,), ``risk`` (N, K), ``event`` (N, K) per pedestrian, ``episode`` (N,)."""
+    ``cost`` (N,), ``risk`` (N, K), ``event`` (N, K) per pedestrian, ``known`` (N, K)
+    whether that pedestrian's event is known (not censored by the episode's end),
+    ``episode`` (N,)."""
     import gymnasium as gym
 
     if policy not in POLICIES:
@@ -54,7 +57,7 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
     margin, horizon = cfg.risk.margin, cfg.risk.horizon
     window = math.ceil(horizon / base.control_dt)
     pad = np.zeros(4, np.float32)  # policy_action reads the goal bearing (entries 1-2) only
-    rows = {"cost": [], "risk": [], "event": [], "episode": []}
+    rows = {"cost": [], "risk": [], "event": [], "known": [], "episode": []}
     collisions = 0
     for ep in range(episodes):
         obs, info = env.reset(seed=seed_start + ep)
@@ -72,13 +75,26 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
         events = np.array([conflict_event(g[:, k].tolist(), margin, window)
                            for k in range(g.shape[1])]).T[1:]
         n = len(costs)
-        keep = np.ones(n, bool)
-        if truncated:  # what would have happened after the cut is unknown
-            t = (np.arange(n) + 1) * base.control_dt
-            keep = t <= n * base.control_dt - horizon
+        t = (np.arange(n) + 1) * base.control_dt
+        seen = t <= n * base.control_dt - horizon  # the whole window lies in the episode
+        # An episode cut by the time limit leaves every later conflict unknown. One ended
+        # by a collision leaves the *other* pedestrians' later conflicts unknown; the
+        # collision is a conflict, so the combined event and the hit pedestrian's are
+        # known. Selecting on "known" must not look at the other pedestrians' outcomes
+        # (keeping their steps only when a conflict happened would inflate the rate).
+        collided = bool(info["collision"])
+        keep = seen | (not truncated)
+        known = np.repeat(seen[:, None], g.shape[1], axis=1)
+        if not truncated:
+            if collided:
+                known[:, int(np.argmin(g[-1]))] = True
+            else:
+                known[:] = True
+        known = known[keep]
         rows["cost"].append(np.array(costs)[keep])
         rows["risk"].append(np.array(risks)[keep])
         rows["event"].append(events[keep])
+        rows["known"].append(known)
         rows["episode"].append(np.full(int(keep.sum()), ep))
     env.close()
     out = {k: np.concatenate(v) for k, v in rows.items()}
@@ -91,13 +107,13 @@ def score_crowd(r: dict) -> dict:
     """The three scores of the module docstring from :func:`crowd_rollouts`' records."""
     any_event = r["event"].any(axis=1)
     k = r["risk"].shape[1]
+    known = r["known"]
     groups = r["episode"]
     return {
         "combined": summarize_probabilities(r["cost"], any_event, groups),
         "max": summarize_probabilities(r["risk"].max(axis=1), any_event, groups),
-        "per_pedestrian": summarize_probabilities(r["risk"].reshape(-1),
-                                                  r["event"].reshape(-1),
-                                                  np.repeat(groups, k)),
+        "per_pedestrian": summarize_probabilities(r["risk"][known], r["event"][known],
+                                                  np.repeat(groups[:, None], k, 1)[known]),
     }
 
 
