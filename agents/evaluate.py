@@ -64,7 +64,11 @@ import numpy as np
 
 from hrnav_env.cli import jsonable
 
+from . import metrics as nav_metrics
 from .baselines import BASELINES
+
+#: The environment the evaluator builds unless told otherwise.
+DEFAULT_ENV_ID = "HRCrossing-v0"
 
 #: First evaluation seed: episode ``i`` uses ``EVAL_SEED_START + i``. Training and tuning
 #: use seeds below this.
@@ -103,6 +107,8 @@ class EpisodeResult:
     (n,), plus ``robot_goal``, ``ped_goal`` (x, y), ``robot_radius``, ``ped_radius`` (m).
     ``conflict`` is the scenario's conflict flag (``info["scenario"].conflict``: the
     straight paths would meet within the scenario's gap), or None if unknown.
+    ``metrics`` holds the social-navigation metrics of the episode
+    (:func:`agents.metrics.episode_metrics`, every episode).
     """
 
     seed: int
@@ -120,6 +126,7 @@ class EpisodeResult:
     shield_steps: int
     trajectory: dict | None = field(default=None, repr=False)
     conflict: bool | None = None
+    metrics: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self, trajectory: bool = False) -> dict:
         """Plain dict (JSON-ready); the trajectory only if asked (as lists)."""
@@ -129,15 +136,16 @@ class EpisodeResult:
         return d
 
 
-def make_env(env_kwargs: dict | None = None, shield: float | None = None):
-    """``gym.make("HRCrossing-v0", **env_kwargs)``, wrapped in ``SafetyShield(threshold=
-    shield)`` unless ``shield`` is None."""
+def make_env(env_kwargs: dict | None = None, shield: float | None = None,
+             env_id: str = DEFAULT_ENV_ID):
+    """``gym.make(env_id, **env_kwargs)`` (default ``HRCrossing-v0``), wrapped in
+    ``SafetyShield(threshold=shield)`` unless ``shield`` is None."""
     import gymnasium as gym
 
     import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
     from hrnav_env.safety import SafetyShield
 
-    env = gym.make("HRCrossing-v0", **dict(env_kwargs or {}))
+    env = gym.make(env_id, **dict(env_kwargs or {}))
     if shield is not None:
         env = SafetyShield(env, threshold=shield)
     return env
@@ -175,6 +183,7 @@ def run_episodes(
     progress: bool = False,
     trajectories_from: str = "conflict",
     label: str | None = None,
+    env_id: str = DEFAULT_ENV_ID,
 ) -> list[EpisodeResult]:
     """Run ``policy`` for ``n_episodes`` episodes, episode ``i`` seeded ``seed_start + i``.
 
@@ -200,6 +209,8 @@ def run_episodes(
     progress : bool
         Show a tqdm progress bar (stderr), labelled ``label`` (default: the policy's
         ``name`` or class).
+    env_id : str
+        The registered env to build (default ``HRCrossing-v0``).
     """
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) \
             or n_episodes < 1:
@@ -209,7 +220,7 @@ def run_episodes(
     if trajectories_from not in ("conflict", "first"):
         raise ValueError("trajectories_from must be 'conflict' or 'first'; got "
                          f"{trajectories_from!r}")
-    env = make_env(env_kwargs, shield)
+    env = make_env(env_kwargs, shield, env_id)
     try:
         _check_policy_obs(policy, env)
         if not deterministic and hasattr(policy, "set_random_seed"):
@@ -218,6 +229,7 @@ def run_episodes(
         cfg = base.config
         dt = float(cfg.world.control_dt)
         radii = (float(cfg.robot.radius), float(cfg.pedestrian.radius))
+        goal_tolerance = float(cfg.robot.goal_tolerance)
         name = label if label is not None else getattr(policy, "name", type(policy).__name__)
         out = []
         n_rec = 0
@@ -227,7 +239,8 @@ def run_episodes(
                                                or bool(getattr(spec, "conflict", True)))
 
         for i in _progress(range(int(n_episodes)), int(n_episodes), str(name), progress):
-            res = _episode(env, policy, int(seed_start) + i, deterministic, dt, radii, want)
+            res = _episode(env, policy, int(seed_start) + i, deterministic, dt, radii, want,
+                           goal_tolerance)
             n_rec += res.trajectory is not None
             out.append(res)
         return out
@@ -235,10 +248,31 @@ def run_episodes(
         env.close()
 
 
-def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want):
+def _pedestrian_states(info) -> tuple[np.ndarray, np.ndarray]:
+    """True positions ``(K, 2)`` and velocities ``(K, 2)`` of the pedestrians of a step's
+    ``info``: the rows ``(x, y, heading, speed)`` of ``info["pedestrians"]["true"]`` (or of
+    ``info["pedestrians"]`` itself) when an env reports a crowd, else the single
+    ``info["pedestrian"]["true"]``."""
+    peds = info.get("pedestrians")
+    if peds is None:
+        rows = [info["pedestrian"]["true"]]
+    else:
+        rows = peds["true"] if isinstance(peds, dict) else peds
+    a = np.asarray(rows, dtype=float)
+    a = a.reshape(-1, a.shape[-1])
+    vel = a[:, 3:4] * np.stack([np.cos(a[:, 2]), np.sin(a[:, 2])], axis=1)
+    return a[:, :2], vel
+
+
+def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want,
+             goal_tolerance: float = 0.0):
     obs, info = env.reset(seed=seed)
     spec = info.get("scenario")
     record = want(spec)
+    # per-step arrays of every episode, for agents.metrics
+    poses = [tuple(info["robot"])]
+    ped_pos, ped_vel = _pedestrian_states(info)
+    peds, peds_v, costs = [ped_pos], [ped_vel], []
     state = None
     episode_start = np.ones((1,), dtype=bool)
     x, y = info["robot"][0], info["robot"][1]
@@ -254,6 +288,11 @@ def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want
         obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(2))
         steps += 1
         cost += float(info["cost"])
+        poses.append(tuple(info["robot"]))
+        ped_pos, ped_vel = _pedestrian_states(info)
+        peds.append(ped_pos)
+        peds_v.append(ped_vel)
+        costs.append(float(info["cost"]))
         discomfort_steps += int(info["costs"]["discomfort"] > 0.0)
         sh = info.get("shield")
         shield_steps += int(bool(sh and sh.get("active")))
@@ -267,6 +306,11 @@ def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want
         if terminated or truncated:
             break
     timeout = not (success or collision)
+    goal = getattr(spec, "robot_goal", None)
+    nav = nav_metrics.episode_metrics(
+        np.asarray(poses)[:, :4], np.asarray(peds), costs, dt, radii[0], radii[1],
+        goal if goal is not None else poses[0][:2], goal_tolerance, success, collision,
+        ped_velocities=np.asarray(peds_v))
     return EpisodeResult(
         seed=seed, success=success, collision=collision, timeout=timeout, steps=steps,
         time_to_goal=steps * dt if success else None,
@@ -275,6 +319,7 @@ def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want
         cost=cost, mean_cost=cost / steps, path_length=path, shield_steps=shield_steps,
         trajectory=traj.finish() if traj is not None else None,
         conflict=bool(spec.conflict) if hasattr(spec, "conflict") else None,
+        metrics=nav,
     )
 
 
@@ -393,7 +438,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
     "ci", "n"}`` (bootstrap 95 %) (``time_to_goal`` also ``median``); ``shield_share``:
     shield-active steps / all steps; ``conflict_collision``: collisions among episodes
     whose scenario was a conflict (``{"count", "rate", "ci"}`` or None); ``seeds``: (first,
-    last) seed.
+    last) seed; ``social``: :func:`agents.metrics.run_metrics` of the episodes' social-
+    navigation metrics (when every episode has them).
     """
     res = list(results)
     n = len(res)
@@ -420,6 +466,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
                                  if conflict else None)
     seeds = [r.seed for r in res]
     out["seeds"] = (min(seeds), max(seeds))
+    if all(r.metrics for r in res):
+        out["social"] = nav_metrics.run_metrics([r.metrics for r in res])
     return out
 
 
@@ -704,7 +752,7 @@ def write_report(evaluation: dict, out_dir: Path) -> dict:
     files["report.json"] = path
 
     path = out_dir / "episodes.csv"
-    cols = [f for f in EpisodeResult.__dataclass_fields__ if f != "trajectory"]
+    cols = [f for f in EpisodeResult.__dataclass_fields__ if f not in ("trajectory", "metrics")]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["policy", *cols])
