@@ -1,0 +1,292 @@
+"""Trials of the benchmark: planning, training, evaluation, resume, and the two backends.
+
+A *trial* is (env, variant, seed index ``k``). Its work comes in two kinds of job:
+
+* a **training job** per distinct model (env, model variant, ``k``): PPO through
+  :func:`agents.ppo.train_variant` into ``<out>/models/<env>/<model>/seed<k>/`` with the
+  training seed ``TRAIN_SEED_STRIDE * k`` (env ``i`` starts from that + ``i``; all below the
+  evaluation seeds). ``naive_shield`` evaluates the ``naive`` model of the same ``k``, so it
+  is trained once. A finished model (``state.json`` completed at the target) is not
+  touched again; an interrupted one continues from its most advanced save (``resume=True``,
+  checked first with :func:`agents.ppo.check_resumable`).
+* an **evaluation job** per trial: the deterministic policy on ``episodes`` held-out
+  episodes, seeds ``EVAL_SEED_START + k * episodes + i``; every variant of seed ``k`` sees
+  the same episodes (what makes the paired comparisons over seeds valid), and each seed
+  its own, so the spread over seeds includes the episode draw. The rule-based variants are
+  evaluated per seed too, on that seed's episodes (their spread is the episode draw only).
+  The result goes to ``<out>/trials/<env>/<variant>/seed<k>.json``; a rerun with the same
+  settings skips it.
+
+All training jobs run before the evaluation jobs, so two trials never train the same model
+at once. ``local`` runs the jobs in this process (``workers=1``) or in a spawned process
+pool; ``ray`` submits the same jobs to Ray Tune (one CPU per job). Each job pins torch to
+``threads`` threads (and ``OMP_NUM_THREADS``) before torch is imported.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+from ..evaluate import EVAL_SEED_START
+from .variants import VARIANTS, shield_threshold, training_section
+
+#: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
+TRAIN_SEED_STRIDE = 1000
+#: PPO env ids the trainer can build (agents.ppo trains HRCrossing-v0 only).
+TRAINABLE_ENVS = ("HRCrossing-v0",)
+
+
+def safe_name(env_id: str) -> str:
+    """A folder name for an env id (``module:Name-v0`` loses its ``:``)."""
+    return env_id.replace(":", "_").replace("/", "_")
+
+
+def train_seed(k: int) -> int:
+    return TRAIN_SEED_STRIDE * int(k)
+
+
+def eval_seed_start(k: int, episodes: int) -> int:
+    return EVAL_SEED_START + int(k) * int(episodes)
+
+
+def trial_path(out: Path, env_id: str, variant: str, k: int) -> Path:
+    return Path(out) / "trials" / safe_name(env_id) / variant / f"seed{k}.json"
+
+
+def model_run_dir(out: Path, env_id: str, model: str, k: int) -> Path:
+    return Path(out) / "models" / safe_name(env_id) / model / f"seed{k}"
+
+
+def pin_threads(threads: int = 1) -> None:
+    """Limit BLAS/OpenMP and torch to ``threads`` threads in this process."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    import sys
+
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(int(threads))
+
+
+def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
+         cfg: dict) -> tuple[list[dict], list[dict], list[dict]]:
+    """The training jobs, evaluation jobs and skipped trials of a benchmark.
+
+    ``timesteps`` maps a model variant to its training target. Learned variants on an env
+    the trainer cannot build are skipped (listed with the reason).
+    """
+    out = Path(out)
+    train_jobs: dict[tuple, dict] = {}
+    eval_jobs, skipped = [], []
+    for env_id in envs:
+        for name in variants:
+            v = VARIANTS[name]
+            for k in range(seeds):
+                if v.learned and env_id not in TRAINABLE_ENVS:
+                    skipped.append({"env_id": env_id, "variant": name, "seed": k,
+                                    "reason": "agents.ppo.train_variant trains "
+                                              f"{', '.join(TRAINABLE_ENVS)} only"})
+                    continue
+                job = {"env_id": env_id, "variant": name, "seed": k, "episodes": episodes,
+                       "seed_start": eval_seed_start(k, episodes),
+                       "shield": shield_threshold(v, cfg),
+                       "path": str(trial_path(out, env_id, name, k))}
+                if v.learned:
+                    model = v.model_name
+                    section = training_section(VARIANTS[model], cfg)
+                    run_dir = model_run_dir(out, env_id, model, k)
+                    key = (env_id, model, k)
+                    if key not in train_jobs:
+                        train_jobs[key] = {
+                            "env_id": env_id, "model": model, "train": v.train, "seed": k,
+                            "train_seed": train_seed(k), "section": section,
+                            "timesteps": int(timesteps[model]), "run_dir": str(run_dir)}
+                    job.update(env_kwargs=section["env_kwargs"], train=v.train,
+                               model_path=str(run_dir / v.train / "model.zip"),
+                               timesteps=int(timesteps[model]), train_seed=train_seed(k))
+                else:
+                    from ..baselines import BASELINES
+
+                    job.update(env_kwargs=BASELINES[v.baseline]().env_kwargs())
+                eval_jobs.append(job)
+    return list(train_jobs.values()), eval_jobs, skipped
+
+
+def _fingerprint(job: dict) -> dict:
+    """What a finished trial's result must match to be reused."""
+    keys = ("env_id", "variant", "seed", "episodes", "seed_start", "shield", "env_kwargs",
+            "timesteps", "train_seed")
+    return json.loads(json.dumps({k: job.get(k) for k in keys}))
+
+
+def finished(job: dict) -> dict | None:
+    """The stored result of an evaluation job if it exists and matches the job's settings."""
+    path = Path(job["path"])
+    if not path.exists():
+        return None
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(rec, dict) or rec.get("settings") != _fingerprint(job) \
+            or "metrics" not in rec:
+        return None
+    return rec
+
+
+def model_done(job: dict) -> bool:
+    """Whether a training job's model is complete at its target already."""
+    from ..ppo import TrainingError, read_state
+
+    vdir = Path(job["run_dir"]) / job["train"]
+    try:
+        st = read_state(vdir)
+    except TrainingError:
+        return False
+    return bool(st and st.get("completed") and int(st["num_timesteps"]) >= job["timesteps"]
+                and (vdir / "model.zip").exists())
+
+
+def _quiet(msg: str) -> None:
+    """train_variant's log inside a job: the job prints its own one-line summary."""
+
+
+def run_training_job(job: dict, threads: int = 1, log: Callable[[str], None] = print) -> dict:
+    """Train (or resume) one model; returns ``{"env_id", "model", "seed", "state", "wall_s"}``
+    or, on failure, the same with ``"error"``."""
+    pin_threads(threads)
+    from ..ppo import TrainingError, check_resumable, train_variant
+
+    t0 = time.perf_counter()
+    head = {"env_id": job["env_id"], "model": job["model"], "seed": job["seed"]}
+    tag = f"[{job['env_id']} {job['model']} seed {job['seed']}]"
+    try:
+        if model_done(job):
+            return {**head, "skipped": True, "wall_s": 0.0}
+        check_resumable(job["train"], job["section"], job["run_dir"])
+        state = train_variant(job["train"], job["section"], timesteps=job["timesteps"],
+                              run_dir=job["run_dir"], seed=job["train_seed"], resume=True,
+                              progress=False, tensorboard=False, torch_threads=threads,
+                              log=_quiet)
+        wall = time.perf_counter() - t0
+        log(f"{tag} trained to {state['num_timesteps']} steps in {wall:.0f} s")
+        return {**head, "skipped": False, "wall_s": wall,
+                "num_timesteps": int(state["num_timesteps"])}
+    except TrainingError as exc:
+        log(f"{tag} training failed: {exc}")
+        return {**head, "error": str(exc), "wall_s": time.perf_counter() - t0}
+
+
+def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print) -> dict:
+    """Evaluate one trial and write its JSON; returns the record (``"error"`` on failure)."""
+    rec = finished(job)
+    if rec is not None:
+        return {**rec, "skipped": True}
+    pin_threads(threads)
+    from hrnav_env.cli import jsonable
+
+    from ..evaluate import run_episodes
+    from ..metrics import run_metrics
+
+    t0 = time.perf_counter()
+    head = {"env_id": job["env_id"], "variant": job["variant"], "seed": job["seed"]}
+    try:
+        v = VARIANTS[job["variant"]]
+        if v.learned:
+            from ..ppo import load_model
+
+            policy = load_model(job["model_path"])
+        else:
+            from ..baselines import BASELINES
+
+            policy = BASELINES[v.baseline]()
+        res = run_episodes(policy, job["env_kwargs"], n_episodes=job["episodes"],
+                           seed_start=job["seed_start"], shield=job["shield"],
+                           env_id=job["env_id"], label=job["variant"])
+        metrics = run_metrics([r.metrics for r in res])
+    except Exception as exc:  # one broken trial must not stop the others: recorded
+        log(f"[{job['env_id']} {job['variant']} seed {job['seed']}] evaluation failed: "
+            f"{type(exc).__name__}: {exc}")
+        return {**head, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(limit=3)}
+    rec = {**head, "metrics": metrics, "settings": _fingerprint(job),
+           "eval_wall_s": time.perf_counter() - t0,
+           "outcomes": {"collisions": [r.seed for r in res if r.collision]}}
+    path = Path(job["path"])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(jsonable(rec), indent=1))
+    os.replace(tmp, path)  # a killed sweep never leaves half a result behind
+    return {**json.loads(path.read_text()), "skipped": False}
+
+
+def _init_worker(threads: int) -> None:
+    pin_threads(threads)
+
+
+def run_local(fn, jobs: list[dict], workers: int, threads: int,
+              log: Callable[[str], None]) -> list[dict]:
+    """Run ``fn(job, threads, log)`` for every job, in-process or in a spawned pool."""
+    if not jobs:
+        return []
+    if workers <= 1 or len(jobs) == 1:
+        return [fn(job, threads, log) for job in jobs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("spawn")  # no forked torch/OpenMP state in the workers
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(threads,)) as pool:
+        futures = [pool.submit(fn, job, threads, print) for job in jobs]
+        return [f.result() for f in futures]
+
+
+def ray_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("ray") is not None \
+        and importlib.util.find_spec("ray.tune") is not None
+
+
+def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, threads: int,
+            name: str) -> list[dict]:
+    """Run the jobs as Ray Tune trials (one CPU each): a grid over the job list.
+
+    The jobs write their results under the benchmark's out folder as in the local backend
+    (the folder must be reachable from every node); Tune's own records go to ``storage``.
+    """
+    if not jobs:
+        return []
+    import ray
+    from ray import tune
+
+    if not ray.is_initialized():
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+
+    def trainable(config):
+        return {"record": json.dumps(fn(config["job"], threads, lambda msg: None))}
+
+    run_config_cls = getattr(tune, "RunConfig", None)
+    if run_config_cls is None:  # Ray < 2.8
+        from ray.air import RunConfig as run_config_cls
+    tuner = tune.Tuner(
+        tune.with_resources(trainable, {"cpu": threads}),
+        param_space={"job": tune.grid_search(jobs)},
+        run_config=run_config_cls(name=name, storage_path=storage),
+    )
+    grid = tuner.fit()
+    out = []
+    for result in grid:
+        if result.error is not None:
+            out.append({"error": str(result.error)})
+        else:
+            out.append(json.loads(result.metrics["record"]))
+    return out
+
+
+__all__ = ["TRAINABLE_ENVS", "finished", "model_done", "plan", "ray_available",
+           "run_eval_job", "run_local", "run_ray", "run_training_job"]
