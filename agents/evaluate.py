@@ -28,6 +28,9 @@ Metrics (per episode: :class:`EpisodeResult`; aggregated: :func:`summarize`)
   step.
 * path length (m): the robot's travelled distance (``info["robot"]`` positions).
 * shield steps: steps where :class:`hrnav_env.safety.SafetyShield` changed the action.
+* social-navigation metrics (SPL, speed, acceleration, jerk, min distance, personal-space
+  compliance, time to collision, cost rate): :attr:`EpisodeResult.metrics` of every
+  episode, :mod:`agents.metrics` for their definitions; ``summarize(...)["social"]``.
 
 Statistics: rates get Wilson score 95 % intervals (:func:`wilson_interval`); means get
 percentile-bootstrap 95 % intervals (2000 resamples, fixed RNG seed 0, so they are

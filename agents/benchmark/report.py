@@ -286,7 +286,9 @@ def plot_learning_curves(curves: dict, path: Path) -> Path | None:
 
 
 def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
-    """Collision rate vs time to goal per variant (IQM over seeds with 95 % CIs), per env."""
+    """Collision rate vs time to goal per variant (IQM over seeds with 95 % CIs), per env.
+
+    A variant without any successful run (no time to goal) is not drawn."""
     import matplotlib as mpl
 
     from ..evaluate import _RC, MARKERS, PALETTE, _figure, _save
@@ -309,7 +311,9 @@ def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
                 x = 100 * c["iqm"]
                 xerr = [[x - 100 * c["ci"][0]], [100 * c["ci"][1] - x]]
                 yerr = [[t["iqm"] - t["ci"][0]], [t["ci"][1] - t["iqm"]]]
-                ax.errorbar(x, t["iqm"], xerr=xerr, yerr=yerr, fmt=MARKERS[i % len(MARKERS)],
+                # 9 variants, 8 colours: the marker shifts on the second lap of the palette
+                marker = MARKERS[(i + i // len(PALETTE)) % len(MARKERS)]
+                ax.errorbar(x, t["iqm"], xerr=xerr, yerr=yerr, fmt=marker,
                             color=PALETTE[i % len(PALETTE)], ms=7, capsize=3,
                             markeredgecolor="black", markeredgewidth=0.5, label=name)
             ax.set_xlabel("collision rate (% of episodes, IQM over seeds)")
