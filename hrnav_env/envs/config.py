@@ -312,14 +312,22 @@ class HRCrossingConfig:
         return dataclasses.asdict(self)
 
 
-#: Default scenario of HRCrowd-v0.
-CROWD_SCENARIO = "random"
+#: Default scenario of HRCrowd-v0: CrowdNav's circle crossing.
+CROWD_SCENARIO = "circle_crossing"
+#: Default pedestrian-pedestrian repulsion of HRCrowd-v0 (m/s; HRCrossing-v0 has none).
+CROWD_STRENGTH = 1.5
 
 
 @dataclass(frozen=True)
 class HRCrowdConfig(HRCrossingConfig):
     """All settings of ``HRCrowd-v0``: :class:`HRCrossingConfig`'s sections (one robot, its
     estimator, risk, reward, observation scales) for a crowd of ``n_peds`` pedestrians.
+
+    Two defaults differ from HRCrossing-v0's: the scenario is ``"circle_crossing"``
+    (CrowdNav's: the pedestrians start on a 4 m circle and walk to the opposite point, the
+    robot crosses it from bottom to top) and the pedestrians repel each other
+    (``pedestrian.crowd_strength`` 1.5 m/s; they do not see the robot, as CrowdNav's
+    default "invisible robot": avoiding them is the robot's task).
 
     Attributes
     ----------
@@ -335,6 +343,8 @@ class HRCrowdConfig(HRCrossingConfig):
         cost or the info).
     """
 
+    pedestrian: PedestrianConfig = field(default_factory=lambda: PedestrianConfig(
+        crowd_strength=CROWD_STRENGTH))
     scenario: ScenarioConfig = field(default_factory=lambda: ScenarioConfig(
         name=CROWD_SCENARIO))
     n_peds: int = 5
