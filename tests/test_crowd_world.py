@@ -276,7 +276,7 @@ def _check_layout(name, specs, args):
     rs, rg = specs[0].robot_start, specs[0].robot_goal
     assert rs == pytest.approx((cx, cy - r, math.pi / 2)) and rg == pytest.approx((cx, cy + r))
     assert fm.segment_free(rs[0], rs[1], rg[0], rg[1], m_r)
-    ped_gap = 2 * pc.radius + 1.0
+    ped_gap = 2 * pc.radius + sc.crowd_spacing
     robot_gap = rc.radius + pc.radius + 1.0
     for i, s in enumerate(specs):
         assert s.name == name and s.robot_start == rs and s.robot_goal == rg
@@ -404,3 +404,14 @@ def test_single_env_runs_the_layouts(name):
     env.close()
     w = World(scenario=ScenarioConfig(name=name))
     assert w.reset(np.random.default_rng(3)) == spec
+
+
+def test_crowd_spacing_is_configurable_and_ten_fit_on_the_default_circle():
+    import gymnasium as gym
+
+
+    env = gym.make_vec("HRCrowd-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                       n_peds=10)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="crowd_spacing"):
+        gym.make("HRCrowd-v0", **{"scenario.crowd_spacing": -0.1})

@@ -436,6 +436,10 @@ class ScenarioConfig:
     square_side : float
         Side of the square of ``"square_crossing"`` around the floor centre (m), in
         (0, 1000]. Default 10 m (CrowdNav's); it must lie on the free floor.
+    crowd_spacing : float
+        In both CrowdNav scenarios, the smallest gap between two pedestrians' start
+        bodies, and between their goals (m), in [0, 100]. Default 0.3 m: ten pedestrians
+        fit on the default circle (CrowdNav keeps 0.2 m, its discomfort distance).
     max_attempts : int
         Rejection-sampling attempts before giving up with an error, in [1, 100000].
     """
@@ -457,6 +461,7 @@ class ScenarioConfig:
     circle_radius: float = 4.0
     circle_jitter: float = 0.5
     square_side: float = 10.0
+    crowd_spacing: float = 0.3
     max_attempts: int = 500
 
     def __post_init__(self) -> None:
@@ -490,6 +495,7 @@ class ScenarioConfig:
         _positive(o, "circle_radius", self.circle_radius, MAX_LENGTH, "m")
         _nonneg(o, "circle_jitter", self.circle_jitter, MAX_LENGTH, "m")
         _positive(o, "square_side", self.square_side, MAX_LENGTH, "m")
+        _nonneg(o, "crowd_spacing", self.crowd_spacing, 100.0, "m")
         _integer(o, "max_attempts", self.max_attempts, 1, 100_000)
 
 

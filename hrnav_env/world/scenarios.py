@@ -505,7 +505,7 @@ def _layout(rng: np.random.Generator, ctx: _Ctx, name: str, k: int
     robot_start, rg = _crowd_robot(ctx, name)
     rs = robot_start[:2]
     fm, m_h = ctx.fm, ctx.m_h
-    ped_gap = 2.0 * ctx.pc.radius + MIN_START_GAP
+    ped_gap = 2.0 * ctx.pc.radius + ctx.sc.crowd_spacing
     specs: list[ScenarioSpec] = []
     for j in range(k):
         for _ in range(ctx.sc.max_attempts):
