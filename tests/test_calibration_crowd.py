@@ -25,9 +25,11 @@ def test_cli_writes_the_report_and_rejects_bad_input(tmp_path, capsys):
     assert main(["--episodes", "2", "--n-peds", "2", "--out", str(tmp_path / "c"),
                  "--no-figures"]) == 0
     res = json.loads((tmp_path / "c" / "report.json").read_text())
-    assert res["settings"]["n_peds"] == 2 and res["steps"] > 0
+    assert res["settings"]["n_peds"] == 2
+    assert res["scenarios"]["circle_crossing"]["steps"] > 0
     assert "| cost" in (tmp_path / "c" / "report.md").read_text()
-    for bad in (["--episodes", "0"], ["--n-peds", "0"], ["--scenario", "nowhere"],
+    for bad in (["--episodes", "0"], ["--n-peds", "0"], ["--scenarios", "nowhere"],
+                ["--scenarios", "paper"],
                 ["--out", "/proc/forbidden"]):
         with pytest.raises(SystemExit) as exc:
             main([*bad, "--no-figures"])
