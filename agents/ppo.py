@@ -79,7 +79,8 @@ _VARIANT_KEYS = {
 _PPO_KEYS = {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
              "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
              "max_grad_norm", "use_sde", "sde_sample_freq", "target_kl", "stats_window_size"}
-_VEC_ENVS = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+#: ``native``: one ``HRCrossingVectorEnv`` holding all envs, through the SB3 adapter
+_VEC_ENVS = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv, "native": None}
 #: Signals that stop a training run after a save (the caller makes them raise
 #: KeyboardInterrupt); ignored while that save is written.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -246,18 +247,39 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
     the episode CSV (reward, length, time, is_success, collision). Every env is wrapped in
     ``CostPenaltyReward(lam=cost_lambda)`` unless ``cost_lambda`` is None (the naive
     variant). Env ``i`` is seeded ``seed + i``; the caller checks the seeds
-    (:func:`check_seed`). The envs run in one process or in subprocesses as the config's
-    ``vec_env`` says.
+    (:func:`check_seed`). The config's ``vec_env`` says how the envs run: ``dummy`` (one
+    process, one ``gym.make`` env each), ``subproc`` (one subprocess each) or ``native``
+    (all in one :class:`hrnav_env.envs.HRCrossingVectorEnv` through the SB3 adapter
+    :func:`hrnav_env.envs.sb3.sb3_vec_env`, the penalty by
+    :class:`hrnav_env.safety.wrappers.VectorCostPenaltyReward`; the same episodes as
+    ``dummy`` for the same seed, to rounding).
     """
     lam = None if cost_lambda is None else float(cost_lambda)
     kind = variant_cfg.get("vec_env", "dummy")
-    fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam,
-                       ignore_sigint=kind == "subproc") for _ in range(int(n_envs))]
-    venv = SubprocVecEnv(fns) if kind == "subproc" else DummyVecEnv(fns)
+    if kind == "native":
+        venv = _native_vec_env(variant_cfg.get("env_kwargs") or {}, int(n_envs), lam)
+    else:
+        fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam,
+                           ignore_sigint=kind == "subproc") for _ in range(int(n_envs))]
+        venv = SubprocVecEnv(fns) if kind == "subproc" else DummyVecEnv(fns)
     venv.seed(int(seed))
     filename = str(monitor_path) if monitor_path is not None else None
     return VecMonitor(TimedVecEnv(venv), filename=filename,
                       info_keywords=("is_success", "collision"))
+
+
+def _native_vec_env(env_kwargs: dict, n_envs: int, lam: float | None) -> VecEnv:
+    """``n_envs`` envs in one native vector env (``env_kwargs`` as for ``gym.make``, with
+    the registration's time limit unless they set ``max_episode_steps``), penalised by
+    ``lam`` unless it is None, as an SB3 ``VecEnv``."""
+    from hrnav_env.envs.sb3 import sb3_vec_env
+    from hrnav_env.envs.vector import HRCrossingVectorEnv
+    from hrnav_env.safety.wrappers import VectorCostPenaltyReward
+
+    venv = HRCrossingVectorEnv(num_envs=n_envs, **env_kwargs)
+    if lam is not None:
+        venv = VectorCostPenaltyReward(venv, lam=lam)
+    return sb3_vec_env(venv)
 
 
 def check_seed(seed: int, n_envs: int = 1) -> None:

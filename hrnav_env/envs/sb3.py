@@ -6,7 +6,15 @@ been reset already (the same-step autoreset the vector env does). For an ended e
 dict is the ending step's (from ``final_info``) with ``terminal_observation`` (the
 ending observation) and ``TimeLimit.truncated`` (truncated by the time limit and not
 terminated), as SB3's ``DummyVecEnv`` gives them; every dict carries ``cost``,
-``costs``, ``is_success`` and ``collision``.
+``costs``, ``is_success`` and ``collision`` (and ``task_reward`` under a
+:class:`~hrnav_env.safety.wrappers.VectorCostPenaltyReward`).
+
+The vector env may be wrapped (Gymnasium ``VectorWrapper`` layers such as the cost penalty or
+:class:`~hrnav_env.safety.VectorSafetyShield`): the adapter steps the outermost wrapper,
+and ``get_attr``, ``set_attr`` and ``env_method`` (also SB3's
+``env_method("set_wrapper_attr", name, value)``) find the attribute on the outermost
+layer of the chain that has it, as ``get_wrapper_attr`` does for a single env; one
+vector env holds every env, so its value stands for each of them.
 
 stable-baselines3 is an optional dependency (the ``train`` extra): it is imported when
 :func:`sb3_vec_env` is first called, not with this module.
@@ -23,11 +31,13 @@ from .vector import HRCrossingVectorEnv
 
 #: info keys copied into every per-env dict (nested dicts copied entry by entry)
 INFO_KEYS = ("cost", "costs", "is_success", "collision", "separation", "min_separation")
+#: info keys copied where a wrapper adds them
+OPTIONAL_INFO_KEYS = ("task_reward",)
 
 
 def _row(info: dict, i: int) -> dict:
     out = {}
-    for key in INFO_KEYS:
+    for key in INFO_KEYS + tuple(k for k in OPTIONAL_INFO_KEYS if k in info):
         value = info[key]
         if isinstance(value, dict):
             out[key] = {k: v[i].item() for k, v in value.items() if not k.startswith("_")}
@@ -85,31 +95,58 @@ def _adapter_class():
                 return [indices]
             return list(indices)
 
+        def _owner(self, name: str):
+            """The outermost layer of the wrapper chain holding ``name`` (module docstring);
+            AttributeError if none does."""
+            layer = self.venv
+            while layer is not None:
+                if name in vars(layer) or hasattr(type(layer), name):
+                    return layer
+                layer = getattr(layer, "env", None)
+            raise AttributeError(f"no layer of {self.venv!r} has the attribute {name!r}")
+
         def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-            # one vector env holds every env: its attribute stands for each of them
-            return [getattr(self.venv, attr_name)] * len(self._indices(indices))
+            return [getattr(self._owner(attr_name), attr_name)] * len(self._indices(indices))
 
         def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-            setattr(self.venv, attr_name, value)
+            try:
+                owner = self._owner(attr_name)
+            except AttributeError:
+                owner = self.venv
+            setattr(owner, attr_name, value)
 
         def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
-            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+            if method_name in ("get_wrapper_attr", "set_wrapper_attr"):
+                # Gymnasium's single-env lookups, answered on the vector env's chain
+                name, *rest = method_args
+                if method_name == "get_wrapper_attr":
+                    return self.get_attr(name, indices)
+                self.set_attr(name, *rest, indices=indices)
+                return [None] * len(self._indices(indices))
+            method = getattr(self._owner(method_name), method_name)
+            result = method(*method_args, **method_kwargs)
             return [result] * len(self._indices(indices))
 
         def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-            return [False] * len(self._indices(indices))
+            layer, found = self.venv, False
+            while layer is not None and not found:
+                found = isinstance(layer, wrapper_class)
+                layer = getattr(layer, "env", None)
+            return [found] * len(self._indices(indices))
 
     return HRCrossingSB3VecEnv
 
 
 def sb3_vec_env(venv: HRCrossingVectorEnv | None = None, num_envs: int = 1, **kwargs):
-    """An SB3 ``VecEnv`` over ``venv``, or over a new ``HRCrossingVectorEnv(num_envs,
-    **kwargs)`` (config overrides as for ``gym.make``). Needs stable-baselines3."""
+    """An SB3 ``VecEnv`` over ``venv`` (an ``HRCrossingVectorEnv``, possibly wrapped: the
+    wrappers are kept), or over a new ``HRCrossingVectorEnv(num_envs, **kwargs)`` (config
+    overrides as for ``gym.make``). Needs stable-baselines3."""
     if venv is None:
         venv = HRCrossingVectorEnv(num_envs=num_envs, **kwargs)
     elif kwargs or num_envs != 1:
         raise ValueError("pass either venv or num_envs/config overrides, not both")
-    venv = getattr(venv, "unwrapped", venv)
-    if not isinstance(venv, HRCrossingVectorEnv):
-        raise ValueError(f"venv must be an HRCrossingVectorEnv; got {type(venv).__name__}")
+    base = getattr(venv, "unwrapped", venv)
+    if not isinstance(base, HRCrossingVectorEnv):
+        raise ValueError(f"venv must be an HRCrossingVectorEnv (or a vector wrapper of one); "
+                         f"got {type(base).__name__}")
     return _adapter_class()(venv)
