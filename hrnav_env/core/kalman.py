@@ -472,7 +472,10 @@ class AgentTracker:
     (``h(x) = H x`` with ``H = [I_3 0]``) and the update redraws the sigma points symmetrically
     from the prior, eq 43-45 reduce *exactly* to ``z^f = H x^f``, ``S = H P^f H^T + R``,
     ``Cov(x, z) = P^f H^T``; the fast path uses these forms. It equals the numpy filter to
-    about 1e-15 (tested to 1e-9). The fast path assumes the heading spread ``sqrt(n) *
+    about 1e-15 (tested to 1e-9). A 1-D batch (``z0`` of shape (M, 3)) with ``fast=True``
+    runs the same closed forms on arrays (one array per state and covariance entry), so
+    its rows equal single-agent trackers to rounding; other batch shapes and
+    ``fast=False`` use the generic numpy filter, the reference both are tested against. The fast path assumes the heading spread ``sqrt(n) *
     std(phi)`` stays below ``pi`` (a heading std below ~1.5 rad); beyond that the numpy path
     wraps sigma residuals differently.
 
@@ -528,6 +531,7 @@ class AgentTracker:
         self._q_rate = (self.heading_walk_std**2, self.position_walk_std**2,
                         self.position_walk_std**2, self.speed_walk_std**2)
         self._scalar = False
+        self._batch_fast = False  # a 1-D batch on the closed forms (_predict_batch)
         self._x: list[float] | None = None  # fast path state
         self._P: list[list[float]] | None = None
         self._filter: SigmaPointKalmanFilter | None = None  # numpy path
@@ -563,6 +567,7 @@ class AgentTracker:
         mean = np.broadcast_to(mean, (*shape, 4)).copy()
         P0 = np.broadcast_to(P0, (*shape, 4, 4)).copy()
         self._scalar = shape == () and self.fast
+        self._batch_fast = len(shape) == 1 and self.fast
         if self._scalar:
             self._x = mean.tolist()
             self._P = P0.tolist()
@@ -635,6 +640,10 @@ class AgentTracker:
         dt = _check_dt(dt)
         if self._scalar:
             self._predict_fast(dt)
+        elif self._batch_fast:
+            f = self._filter
+            f._mean, f._cov = _predict_batch(f._mean, f._cov, self._q_rate, self._sqrt_c,
+                                             self._w, self._k, dt)
         else:
             self._filter._predict(agent_fx, self.process_noise(dt), dt)
 
@@ -649,7 +658,12 @@ class AgentTracker:
                 raise ValueError(
                     f"z must have shape {(*self._filter._mean.shape[:-1], 3)}; got {z.shape}"
                 )
-            self._filter._update(z, agent_hx, self._R, (0,), checked=True)
+            f = self._filter
+            if self._batch_fast:  # z is finite (as_vector)
+                f.last_update = _update_batch(f._mean, f._cov, z, self._r)
+                f._mean, f._cov = f.last_update.mean, f.last_update.cov
+            else:
+                f._update(z, agent_hx, self._R, (0,), checked=True)
 
     def step(self, z, dt: float) -> None:
         """One filter cycle: :meth:`predict` by ``dt``, then :meth:`update` with ``z``.
@@ -876,3 +890,134 @@ class AgentTracker:
         n33 = a33 - (k30 * a03 + k31 * a13 + k32 * a23)
         self._P = [[n00, n01, n02, n03], [n01, n11, n12, n13],
                    [n02, n12, n22, n23], [n03, n13, n23, n33]]
+
+
+# ----------------------------------------------------------------------------- batch fast path
+# AgentTracker's closed forms on 1-D batches: the scalar fast path's operations, in the
+# same order, on (M,) arrays (one array per state and covariance entry), so each row
+# equals the single-agent fast path to rounding and the generic numpy filter (the oracle
+# kept for other shapes and for fast=False) to about 1e-15.
+
+
+def _predict_batch(mean: np.ndarray, cov: np.ndarray, q_rate, sqrt_c: float, w: float,
+                   k: float, dt: float):
+    """:meth:`AgentTracker._predict_fast` for ``mean (M, 4)``, ``cov (M, 4, 4)``; returns
+    the new ``(mean, cov)`` (fresh arrays)."""
+    phi, x, y, v = mean.T
+    c = cov.reshape(-1, 16).T  # c[4 i + j] = P[:, i, j]
+    p00, p10, p20, p30 = c[0], c[4], c[8], c[12]
+    p11, p21, p31, p22, p32, p33 = c[5], c[9], c[13], c[10], c[14], c[15]
+    tol = PSD_RTOL * np.maximum(np.maximum(p00, p11), np.maximum(p22, p33))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l00 = np.where(p00 > tol, np.sqrt(p00), 0.0)
+        i0 = np.where(l00 > 0.0, 1.0 / l00, 0.0)
+        l10, l20, l30 = p10 * i0, p20 * i0, p30 * i0
+        a = p11 - l10 * l10
+        l11 = np.where(a > tol, np.sqrt(a), 0.0)
+        i1 = np.where(l11 > 0.0, 1.0 / l11, 0.0)
+        l21 = (p21 - l20 * l10) * i1
+        l31 = (p31 - l30 * l10) * i1
+        a = p22 - l20 * l20 - l21 * l21
+        l22 = np.where(a > tol, np.sqrt(a), 0.0)
+        i2 = np.where(l22 > 0.0, 1.0 / l22, 0.0)
+        l32 = (p32 - l30 * l20 - l31 * l21) * i2
+        a = p33 - l30 * l30 - l31 * l31 - l32 * l32
+        l33 = np.where(a > tol, np.sqrt(a), 0.0)
+    c0, s0 = np.cos(phi), np.sin(phi)
+    vdt = v * dt
+    a0, a1, a2, a3 = sqrt_c * l00, sqrt_c * l10, sqrt_c * l20, sqrt_c * l30
+    cp, sp = np.cos(phi + a0), np.sin(phi + a0)
+    cm, sm = np.cos(phi - a0), np.sin(phi - a0)
+    e0 = np.where(a0 > _PI, wrap_angle(a0), a0)
+    vc0, vs0 = v * c0, v * s0
+    dxp = a1 + ((v + a3) * cp - vc0) * dt
+    dyp = a2 + ((v + a3) * sp - vs0) * dt
+    dxm = -a1 + ((v - a3) * cm - vc0) * dt
+    dym = -a2 + ((v - a3) * sm - vs0) * dt
+    b1, b2, b3 = sqrt_c * l11, sqrt_c * l21, sqrt_c * l31
+    g2, g3 = sqrt_c * l22, sqrt_c * l32
+    h3 = sqrt_c * l33
+    c0dt, s0dt = c0 * dt, s0 * dt
+    u1x = b1 + b3 * c0dt
+    u1y = b2 + b3 * s0dt
+    u2x = g3 * c0dt
+    u2y = g2 + g3 * s0dt
+    u3x = h3 * c0dt
+    u3y = h3 * s0dt
+    dx = w * (dxp + dxm)
+    dy = w * (dyp + dym)
+    w2 = 2.0 * w
+    out = np.empty_like(cov)
+    P = out.reshape(-1, 16)
+    P[:, 0] = w2 * e0 * e0 + q_rate[0] * dt
+    P[:, 1] = P[:, 4] = w * e0 * (dxp - dxm)
+    P[:, 2] = P[:, 8] = w * e0 * (dyp - dym)
+    P[:, 3] = P[:, 12] = w2 * e0 * a3
+    P[:, 5] = (w * (dxp * dxp + dxm * dxm) + w2 * (u1x * u1x + u2x * u2x + u3x * u3x)
+               + k * dx * dx + q_rate[1] * dt)
+    P[:, 6] = P[:, 9] = (w * (dxp * dyp + dxm * dym)
+                         + w2 * (u1x * u1y + u2x * u2y + u3x * u3y) + k * dx * dy)
+    P[:, 7] = P[:, 13] = w * a3 * (dxp - dxm) + w2 * (u1x * b3 + u2x * g3 + u3x * h3)
+    P[:, 10] = (w * (dyp * dyp + dym * dym) + w2 * (u1y * u1y + u2y * u2y + u3y * u3y)
+                + k * dy * dy + q_rate[2] * dt)
+    P[:, 11] = P[:, 14] = w * a3 * (dyp - dym) + w2 * (u1y * b3 + u2y * g3 + u3y * h3)
+    P[:, 15] = w2 * (a3 * a3 + b3 * b3 + g3 * g3 + h3 * h3) + q_rate[3] * dt
+    new = np.empty_like(mean)
+    new[:, 0] = wrap_angle(phi)
+    new[:, 1] = x + vdt * c0 + dx
+    new[:, 2] = y + vdt * s0 + dy
+    new[:, 3] = v
+    if not (np.isfinite(P).all() and np.isfinite(new).all()):
+        raise ValueError(f"the prediction over dt = {dt!r} overflowed (non-finite state)")
+    return new, out
+
+
+def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpdate:
+    """:meth:`AgentTracker._update_fast` for ``mean (M, 4)``, ``cov (M, 4, 4)`` and finite
+    ``z (M, 3)``: the linear Kalman update ``S = H P H^T + R``, ``K = P H^T S^-1`` (what
+    eq 43-48 reduce to for the tracker's measurement ``H = [I_3 0]``), heading innovation
+    wrapped. Returns the :class:`UkfUpdate` (fresh arrays)."""
+    phi, x, y, v = mean.T
+    c = cov.reshape(-1, 16).T
+    s00, s10, s11 = c[0] + r[0], c[4], c[5] + r[1]
+    s20, s21, s22 = c[8], c[9], c[10] + r[2]
+    m00 = np.sqrt(s00)
+    i00 = 1.0 / m00
+    m10 = s10 * i00
+    m20 = s20 * i00
+    m11 = np.sqrt(s11 - m10 * m10)
+    i11 = 1.0 / m11
+    m21 = (s21 - m20 * m10) * i11
+    m22 = np.sqrt(s22 - m20 * m20 - m21 * m21)
+    i22 = 1.0 / m22
+    y0 = wrap_angle(z[:, 0] - phi)
+    y1 = z[:, 1] - x
+    y2 = z[:, 2] - y
+    gain = np.empty((len(mean), 4, 3))
+    for i in range(4):  # row i of K solves S k_i = (P[i][0], P[i][1], P[i][2])
+        f0 = c[4 * i] * i00
+        f1 = (c[4 * i + 1] - m10 * f0) * i11
+        k2 = (c[4 * i + 2] - m20 * f0 - m21 * f1) * i22 * i22
+        k1 = (f1 - m21 * k2) * i11
+        gain[:, i, 0] = (f0 - m10 * k1 - m20 * k2) * i00
+        gain[:, i, 1] = k1
+        gain[:, i, 2] = k2
+    g = gain.reshape(-1, 12).T
+    new = np.empty_like(mean)
+    new[:, 0] = wrap_angle(phi + g[0] * y0 + g[1] * y1 + g[2] * y2)
+    new[:, 1] = x + g[3] * y0 + g[4] * y1 + g[5] * y2
+    new[:, 2] = y + g[6] * y0 + g[7] * y1 + g[8] * y2
+    new[:, 3] = v + g[9] * y0 + g[10] * y1 + g[11] * y2
+    out = np.empty_like(cov)
+    P = out.reshape(-1, 16)
+    # P - K C^T with C = P H^T (eq 48), the upper triangle mirrored
+    for i in range(4):
+        ki0, ki1, ki2 = g[3 * i], g[3 * i + 1], g[3 * i + 2]
+        for j in range(i, 4):
+            val = c[4 * i + j] - (ki0 * c[j] + ki1 * c[4 + j] + ki2 * c[8 + j])
+            P[:, 4 * i + j] = val
+            P[:, 4 * j + i] = val
+    innov = np.stack((y0, y1, y2), axis=-1)
+    s = np.empty((len(mean), 3, 3))
+    s.reshape(-1, 9)[:] = np.stack((s00, s10, s20, s10, s11, s21, s20, s21, s22), axis=-1)
+    return UkfUpdate(new, out, innov, s, gain)

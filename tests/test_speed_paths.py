@@ -1,0 +1,81 @@
+"""The speed paths tied to the code they replace: each fast form against a slow reference
+kept here or in the library (the generic unscented filter, the general covariance and
+Cholesky, the per-call formulas).
+
+Tolerances: the fast forms re-associate floating-point sums only, so they agree with the
+references to ~1e-15 relative; the tests allow 1e-9 (the issue's bound for seeded
+episodes), 1e-12 where the same operations run in the same order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrnav_env.core.kalman import AgentTracker
+
+TRACKER = dict(heading_std_meas=0.05, position_std_meas=0.08, heading_walk_std=0.3,
+               speed_walk_std=0.3, position_walk_std=0.05, speed_std0=0.4)
+
+
+def _walkers(rng, m):
+    """Initial measurements of ``m`` walkers, some with headings next to +-pi."""
+    z0 = np.column_stack([rng.uniform(-np.pi, np.pi, m), rng.uniform(-5, 5, m),
+                          rng.uniform(-5, 5, m)])
+    z0[: m // 4, 0] = np.pi - rng.uniform(0.0, 0.02, m // 4) * rng.choice([-1, 1], m // 4)
+    return z0
+
+
+def test_batch_tracker_equals_the_unscented_filter_and_the_scalar_path():
+    """The 1-D batch closed forms (linear update of the predicted moments, heading
+    residual wrapped) against the generic numpy UKF with sigma points through
+    ``agent_hx`` (the oracle) and against the single-agent fast path, row by row."""
+    rng = np.random.default_rng(4)
+    m, steps, dt = 64, 40, 0.12
+    z0 = _walkers(rng, m)
+    v0 = rng.uniform(0.2, 1.6, m)
+    fast, slow = AgentTracker(**TRACKER), AgentTracker(**TRACKER, fast=False)
+    fast.initialize(z0, v0=v0)
+    slow.initialize(z0, v0=v0)
+    singles = [AgentTracker(**TRACKER) for _ in range(m)]
+    for j, t in enumerate(singles):
+        t.initialize(z0[j], v0=v0[j])
+    assert fast._batch_fast and not slow._batch_fast
+    truth = np.column_stack([z0, v0])
+    for _ in range(steps):
+        truth[:, 0] += rng.normal(0.0, 0.1, m)
+        truth[:, 1] += truth[:, 3] * np.cos(truth[:, 0]) * dt
+        truth[:, 2] += truth[:, 3] * np.sin(truth[:, 0]) * dt
+        z = truth[:, :3] + rng.normal(0.0, [0.05, 0.08, 0.08], (m, 3))
+        z[:, 0] = (z[:, 0] + np.pi) % (2 * np.pi) - np.pi
+        fast.step(z, dt)
+        slow.step(z, dt)
+        for j, t in enumerate(singles):
+            t.step(z[j], dt)
+        d = fast.mean - slow.mean
+        d[:, 0] = (d[:, 0] + np.pi) % (2 * np.pi) - np.pi  # the heading is wrapped
+        assert np.abs(d).max() < 1e-9
+        np.testing.assert_allclose(fast.cov, slow.cov, rtol=1e-9, atol=1e-15)
+        single_mean = np.array([t.state_tuple() for t in singles])
+        np.testing.assert_allclose(fast.mean, single_mean, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(fast.cov, np.array([t.cov for t in singles]), rtol=1e-12,
+                                   atol=1e-15)
+    up_f, up_s = fast._filter.last_update, slow._filter.last_update
+    np.testing.assert_allclose(up_f.innovation_cov, up_s.innovation_cov, rtol=1e-9)
+    np.testing.assert_allclose(up_f.gain, up_s.gain, rtol=1e-9, atol=1e-13)
+
+
+def test_batch_tracker_keeps_the_checks_and_restarts():
+    trk = AgentTracker(**TRACKER)
+    trk.initialize(np.zeros((3, 3)), v0=1.0)
+    with pytest.raises(ValueError, match="z must be finite"):
+        trk.update(np.array([[0.0, 0.0, np.nan]] * 3))
+    with pytest.raises(ValueError, match=r"z must have shape \(3, 3\)"):
+        trk.update(np.zeros((2, 3)))
+    trk.step(np.ones((3, 3)), 0.1)
+    before = trk.mean
+    trk.reinitialize([1], np.array([0.5, 2.0, 3.0]), v0=0.7)
+    fresh = AgentTracker(**TRACKER)
+    fresh.initialize(np.array([0.5, 2.0, 3.0]), v0=0.7)
+    np.testing.assert_array_equal(trk.mean[1], fresh.mean)
+    np.testing.assert_array_equal(trk.mean[[0, 2]], before[[0, 2]])
