@@ -79,3 +79,52 @@ def test_batch_tracker_keeps_the_checks_and_restarts():
     fresh.initialize(np.array([0.5, 2.0, 3.0]), v0=0.7)
     np.testing.assert_array_equal(trk.mean[1], fresh.mean)
     np.testing.assert_array_equal(trk.mean[[0, 2]], before[[0, 2]])
+
+
+def _env_like_batch(rng, m):
+    """Means and block-structured covariances as the env builds them (robot odometry,
+    tracker block of the pedestrian, heading variance grown)."""
+    mean = np.column_stack([rng.uniform(-np.pi, np.pi, m), rng.uniform(-np.pi, np.pi, m),
+                            rng.uniform(-5, 5, (m, 4))])
+    cov = np.zeros((m, 6, 6))
+    cov[:, 0, 0] = rng.uniform(1e-4, 0.05, m)
+    cov[:, 2, 2] = cov[:, 3, 3] = rng.uniform(1e-4, 0.01, m)
+    a = rng.normal(0.0, 0.1, (m, 3, 3))
+    ph = a @ np.swapaxes(a, 1, 2) + 1e-3 * np.eye(3)
+    idx = [1, 4, 5]
+    cov[:, [[1], [4], [5]], idx] = ph
+    return mean, cov
+
+
+@pytest.mark.parametrize("method", ["linearization", "sigma_point"])
+def test_block_batch_estimate_equals_the_general_batch_path(method):
+    from hrnav_env.core import estimate_crossing
+    from hrnav_env.core.estimate import estimate_blocks_batch
+
+    mean, cov = _env_like_batch(np.random.default_rng(9), 300)
+    fast = estimate_blocks_batch(mean, cov, method, {})
+    ref = estimate_crossing(mean, cov, method)
+    xc, yc, pxx, pxy, pyy, s_r, s_h, s_ang, valid = fast
+    np.testing.assert_allclose(np.column_stack([xc, yc]), ref.mean, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.stack([pxx, pxy, pxy, pyy], -1).reshape(-1, 2, 2),
+                               ref.cov, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(s_r, ref.s_robot, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(s_h, ref.s_human, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(valid, ref.valid)
+
+
+def test_block_batch_estimate_declines_other_structures():
+    from hrnav_env.core.estimate import estimate_blocks_batch
+
+    mean, cov = _env_like_batch(np.random.default_rng(1), 5)
+    for i, j in ((0, 1), (2, 3), (0, 4)):  # a correlation across or inside the robot block
+        c = cov.copy()
+        c[2, i, j] = c[2, j, i] = 1e-4
+        assert estimate_blocks_batch(mean, c, "sigma_point", {}) is None
+    c = cov.copy()
+    c[0, 3, 3] *= 2.0  # unequal robot position variances
+    assert estimate_blocks_batch(mean, c, "linearization", {}) is None
+    c = cov.copy()
+    c[4, 1, 1] = 0.0  # a known input: the general path handles zero variances
+    c[4, 1, [4, 5]] = c[4, [4, 5], 1] = 0.0
+    assert estimate_blocks_batch(mean, c, "sigma_point", {}) is None

@@ -217,3 +217,57 @@ def group_by_known_inputs(mask: np.ndarray):
     for code in np.unique(codes):
         out.append(([i for i in range(6) if int(code) >> i & 1], np.nonzero(codes == code)[0]))
     return out
+
+
+#: Inputs of the environments' two independent blocks: the robot's (phi_R, x_R, y_R) and
+#: the pedestrian's (phi_H, x_H, y_H).
+_ROBOT_BLOCK = (0, 2, 3)
+_HUMAN_BLOCK = (1, 4, 5)
+_CROSS = np.array([6 * i + j for i in range(6) for j in range(6)
+                   if (i in _ROBOT_BLOCK) != (j in _ROBOT_BLOCK)
+                   or (i in _ROBOT_BLOCK and j in _ROBOT_BLOCK and i != j)])
+
+
+def block_entries(cov: np.ndarray):
+    """Entry arrays and lower Cholesky factor of a batch ``cov (M, 6, 6)`` that has the
+    environments' structure, or None when it does not.
+
+    The structure (:meth:`hrnav_env.envs.HRCrossingEnv._sense`): independent robot
+    variances -- heading at 0, the same position variance at 2 and 3, no correlations --
+    and a full pedestrian block over (1, 4, 5), every pivot clearly positive (``1e-12``
+    relative, the single env's ``_block_cholesky`` rule). Then the factor over all six
+    inputs has no fill-in across the blocks and is written out directly; it equals
+    :func:`cholesky` of the same matrix to rounding. Returns ``(s, L)`` as :func:`validate`
+    and :func:`cholesky` do (keys ``(i, j)``, ``i >= j``), for :func:`linearize` and
+    :func:`sigma_point` with ``active = [0, ..., 5]``.
+    """
+    flat = cov.reshape(-1, 36)
+    hv, pv, pv2 = flat[:, 0], flat[:, 14], flat[:, 21]
+    h00, h10, h20 = flat[:, 7], flat[:, 25], flat[:, 31]
+    h11, h21, h22 = flat[:, 28], flat[:, 34], flat[:, 35]
+    if (flat[:, _CROSS].any() or not np.array_equal(pv, pv2)
+            or not np.array_equal(h10, flat[:, 10]) or not np.array_equal(h20, flat[:, 11])
+            or not np.array_equal(h21, flat[:, 29])):
+        return None
+    if not ((hv > 0.0).all() and (pv > 0.0).all() and (h00 > 0.0).all()):
+        return None
+    l11 = np.sqrt(h00)
+    l41 = h10 / l11
+    l51 = h20 / l11
+    a = h11 - l41 * l41
+    if not (a > 1e-12 * h11).all():
+        return None
+    l44 = np.sqrt(a)
+    l54 = (h21 - l51 * l41) / l44
+    b = h22 - l51 * l51 - l54 * l54
+    if not (b > 1e-12 * h22).all():
+        return None
+    zero = np.zeros(len(flat))
+    s = {(i, j): zero for i, j in _PAIRS}
+    s.update({(0, 0): hv, (2, 2): pv, (3, 3): pv, (1, 1): h00, (4, 1): h10, (5, 1): h20,
+              (4, 4): h11, (5, 4): h21, (5, 5): h22})
+    r = np.sqrt(pv)
+    L = {(i, j): zero for i, j in _PAIRS}
+    L.update({(0, 0): np.sqrt(hv), (1, 1): l11, (2, 2): r, (3, 3): r, (4, 1): l41,
+              (5, 1): l51, (4, 4): l44, (5, 4): l54, (5, 5): np.sqrt(b)})
+    return s, L

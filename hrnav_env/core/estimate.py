@@ -245,6 +245,32 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
     )
 
 
+def estimate_blocks_batch(mean: np.ndarray, cov: np.ndarray, method: str,
+                          params: dict) -> tuple | None:
+    """Linearization or sigma points for a batch whose covariance has the environments'
+    block structure (:func:`hrnav_env.core.batched.block_entries`), or None when it does
+    not (then call :func:`estimate_crossing`).
+
+    ``mean (M, 6)`` and ``cov (M, 6, 6)`` come from the environment's own tracker and
+    odometry (finite, within the crossing limits), so the general validation is skipped,
+    as the single environment's scalar path does. ``params`` are the method's (checked by
+    :class:`hrnav_env.envs.config.EstimatorConfig`). Returns the fast path's 9-tuple of
+    arrays ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``, equal to
+    :func:`estimate_crossing` on the same batch to rounding.
+    """
+    blocks = batched.block_entries(cov)
+    if blocks is None:
+        return None
+    s, L = blocks
+    tol = float(params.get("parallel_tol", PARALLEL_TOL))
+    m = [mean[:, i] for i in range(6)]
+    active = [0, 1, 2, 3, 4, 5]
+    if method == "linearization":
+        return batched.linearize(m, s, active, tol)
+    c, w, wc_sum = point_weights(6, **_sigma_params(params))
+    return batched.sigma_point(m, L, active, c, wc_sum, w, tol)
+
+
 def _sigma_params(params: dict) -> dict:
     return {
         "kind": params.get("kind", "merwe"),

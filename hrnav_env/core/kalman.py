@@ -475,9 +475,10 @@ class AgentTracker:
     about 1e-15 (tested to 1e-9). A 1-D batch (``z0`` of shape (M, 3)) with ``fast=True``
     runs the same closed forms on arrays (one array per state and covariance entry), so
     its rows equal single-agent trackers to rounding; other batch shapes and
-    ``fast=False`` use the generic numpy filter, the reference both are tested against. The fast path assumes the heading spread ``sqrt(n) *
-    std(phi)`` stays below ``pi`` (a heading std below ~1.5 rad); beyond that the numpy path
-    wraps sigma residuals differently.
+    ``fast=False`` use the generic numpy filter, the reference both are tested against.
+    Both fast forms assume the heading spread ``sqrt(n) * std(phi)`` stays below ``pi`` (a
+    heading std below ~1.5 rad); beyond that the numpy path wraps sigma residuals
+    differently.
 
     Parameters
     ----------

@@ -67,7 +67,7 @@ from gymnasium.vector.utils import batch_space
 
 from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
-from ..core.estimate import estimate_crossing
+from ..core.estimate import estimate_blocks_batch, estimate_crossing
 from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import (
@@ -385,6 +385,11 @@ class HRCrossingVectorEnv(VectorEnv):
 
     def _estimate(self, m: np.ndarray, C: np.ndarray):
         if self._method in _FAST_METHODS:
+            # the env's block-structured covariance: the factor written out directly
+            res = estimate_blocks_batch(m, C, self._method, self._method_params)
+            if res is not None:
+                xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = res
+                return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
             est = estimate_crossing(m, C, self._method, **self._method_params)
             ests = [est]
         else:  # fuzzy and Monte Carlo: the single env's call, problem by problem
