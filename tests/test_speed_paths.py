@@ -128,3 +128,44 @@ def test_block_batch_estimate_declines_other_structures():
     c[4, 1, 1] = 0.0  # a known input: the general path handles zero variances
     c[4, 1, [4, 5]] = c[4, [4, 5], 1] = 0.0
     assert estimate_blocks_batch(mean, c, "sigma_point", {}) is None
+
+
+def _slow_env_class():
+    """HRCrossingEnv whose crossing estimate takes the general path: the full 6x6
+    covariance through :func:`estimate_crossing` (validation, general Cholesky, its own
+    cosines and sines): the reference for the env's block-structured fast path."""
+    from hrnav_env.core import estimate_crossing
+    from hrnav_env.envs.hr_crossing import HRCrossingEnv, _input_cov
+
+    class SlowEstimate(HRCrossingEnv):
+        def _estimate(self, m, hv, pv, ph, trig):
+            est = estimate_crossing(np.array(m), np.array(_input_cov(hv, pv, ph)),
+                                    self._method, **self._method_params)
+            return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
+                    float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),
+                    float(est.s_human), float(est.sin_angle), bool(est.valid))
+
+    return HRCrossingEnv, SlowEstimate
+
+
+@pytest.mark.parametrize("method", ["linearization", "sigma_point"])
+def test_seeded_episodes_equal_the_general_estimate(method):
+    fast_cls, slow_cls = _slow_env_class()
+    fast, slow = fast_cls(uncertainty=method), slow_cls(uncertainty=method)
+    rng = np.random.default_rng(2)
+    for seed in (0, 1, 2):
+        fast.reset(seed=seed)
+        slow.reset(seed=seed)
+        for _ in range(250):
+            a = rng.uniform(-1, 1, 2).astype(np.float32)
+            of, rf, tf, _, inf_f = fast.step(a)
+            os_, rs, ts, _, inf_s = slow.step(a)
+            np.testing.assert_allclose(of, os_, atol=1e-6)  # float32 observations
+            assert rf == pytest.approx(rs, abs=1e-9) and tf == ts
+            assert inf_f["cost"] == pytest.approx(inf_s["cost"], abs=1e-9)
+            cf, cs = inf_f["crossing"], inf_s["crossing"]
+            np.testing.assert_allclose(cf["mean"], cs["mean"], rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(cf["cov"], cs["cov"], rtol=1e-9, atol=1e-12)
+            assert cf["valid"] == cs["valid"]
+            if tf:
+                break

@@ -132,11 +132,16 @@ def _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol):
     return xr + s_r * cr, yr + s_r * sr, s_r, s_h, s
 
 
-def linearize_scalar(m, C, active, tol: float = PARALLEL_TOL):
-    """Statistical linearization of one problem (eq 13-24, 29-33) in pure Python."""
-    phr, phh, xr, yr, xh, yh = m
-    cr, sr = math.cos(phr), math.sin(phr)
-    ch, sh = math.cos(phh), math.sin(phh)
+def heading_trig(m) -> tuple[float, float, float, float]:
+    """``(cos phi_R, sin phi_R, cos phi_H, sin phi_H)`` of the inputs ``m``: what the
+    ``trig`` arguments below take, so that a caller computing them anyway passes them on."""
+    return math.cos(m[0]), math.sin(m[0]), math.cos(m[1]), math.sin(m[1])
+
+
+def _jacobian(trig, m, tol):
+    """The mean crossing and the rows ``j0``, ``j1`` of its Jacobian (eq 13-24)."""
+    cr, sr, ch, sh = trig
+    _, _, xr, yr, xh, yh = m
     xc, yc, s_r, s_h, s = _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol)
     den = s if abs(s) >= tol else (-tol if s < 0.0 else tol)
     inv = 1.0 / den
@@ -146,6 +151,49 @@ def linearize_scalar(m, C, active, tol: float = PARALLEL_TOL):
     m10, m11 = -sr * sh * inv, sr * ch * inv
     j0 = (a_r * ch, -a_h * cr, 1.0 + m00, m01, -m00, -m01)
     j1 = (a_r * sh, -a_h * sr, m10, 1.0 + m11, -m10, -m11)
+    return xc, yc, s_r, s_h, s, j0, j1
+
+
+def linearize_blocks(m, hv: float, pv: float, ph, tol: float = PARALLEL_TOL, trig=None):
+    """:func:`linearize_scalar` for the environments' block-structured covariance.
+
+    The covariance is that of :meth:`hrnav_env.envs.HRCrossingEnv._sense`: independent
+    robot variances ``hv`` (phi_R) and ``pv`` (x_R and y_R) and the pedestrian's 3x3
+    block ``ph`` (nested sequence) at (phi_H, x_H, y_H) = (1, 4, 5). ``J C J^T`` is then
+    summed over the two blocks only (the same terms as the full 6x6 sum, re-associated).
+    ``trig`` as from :func:`heading_trig` (computed when None).
+    """
+    if trig is None:
+        trig = heading_trig(m)
+    xc, yc, s_r, s_h, s, j0, j1 = _jacobian(trig, m, tol)
+    a0, a2, a3 = j0[0], j0[2], j0[3]
+    b0, b2, b3 = j1[0], j1[2], j1[3]
+    pxx = hv * a0 * a0 + pv * (a2 * a2 + a3 * a3)
+    pxy = hv * a0 * b0 + pv * (a2 * b2 + a3 * b3)
+    pyy = hv * b0 * b0 + pv * (b2 * b2 + b3 * b3)
+    u0, u1, u2 = j0[1], j0[4], j0[5]
+    v0, v1, v2 = j1[1], j1[4], j1[5]
+    (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = ph
+    t0 = h00 * u0 + h01 * u1 + h02 * u2  # (ph u)
+    t1 = h10 * u0 + h11 * u1 + h12 * u2
+    t2 = h20 * u0 + h21 * u1 + h22 * u2
+    pxx += u0 * t0 + u1 * t1 + u2 * t2
+    pxy += v0 * t0 + v1 * t1 + v2 * t2
+    t0 = h00 * v0 + h01 * v1 + h02 * v2  # (ph v)
+    t1 = h10 * v0 + h11 * v1 + h12 * v2
+    t2 = h20 * v0 + h21 * v1 + h22 * v2
+    pyy += v0 * t0 + v1 * t1 + v2 * t2
+    valid = abs(s) >= tol and s_r >= 0.0 and s_h >= 0.0
+    return xc, yc, pxx, pxy, pyy, s_r, s_h, s, valid
+
+
+def linearize_scalar(m, C, active, tol: float = PARALLEL_TOL, trig=None):
+    """Statistical linearization of one problem (eq 13-24, 29-33) in pure Python.
+
+    ``trig`` as from :func:`heading_trig` (computed when None)."""
+    if trig is None:
+        trig = heading_trig(m)
+    xc, yc, s_r, s_h, s, j0, j1 = _jacobian(trig, m, tol)
     pxx = pxy = pyy = 0.0
     for i in active:
         ci = C[i]
@@ -161,17 +209,18 @@ def linearize_scalar(m, C, active, tol: float = PARALLEL_TOL):
     return xc, yc, pxx, pxy, pyy, s_r, s_h, s, valid
 
 
-def sigma_point_scalar(m, L, active, c_spread, wc_sum, w, tol: float = PARALLEL_TOL):
+def sigma_point_scalar(m, L, active, c_spread, wc_sum, w, tol: float = PARALLEL_TOL,
+                       trig=None):
     """Sigma-point transformation of one problem (eq 37-42) in pure Python.
 
     ``L`` is the Cholesky factor over ``active`` inputs (from :func:`check_cov_scalar`);
     ``c_spread, wc_sum, w`` are the spread ``n + lambda``, the sum of covariance weights
-    and the common weight of the non-centre points for ``n = len(active)``.
+    and the common weight of the non-centre points for ``n = len(active)``; ``trig`` as
+    from :func:`heading_trig` (computed when None).
     Moments are accumulated around the centre image.
     """
-    phr, phh, xr, yr, xh, yh = m
-    cr, sr = math.cos(phr), math.sin(phr)
-    ch, sh = math.cos(phh), math.sin(phh)
+    _, _, xr, yr, xh, yh = m
+    cr, sr, ch, sh = heading_trig(m) if trig is None else trig
     x0, y0, s_r, s_h, s = _crossing(cr, sr, ch, sh, xr, yr, xh, yh, tol)
     valid = abs(s) >= tol and s_r >= 0.0 and s_h >= 0.0
     k = len(active)

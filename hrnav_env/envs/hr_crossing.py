@@ -246,28 +246,20 @@ class HRCrossingEnv(gym.Env):
         v_min = self._v_min
         vh_f = vh if vh > v_min else v_min
         # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
+        m = (phr, phh, xr, yr, xh, yh)
+        # the mean headings' cosines and sines, once for the look-ahead and the estimate
+        trig = fastpath.heading_trig(m)
         t_look = 0.0
         if risk_cfg.grow_to_arrival:
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
-                                          risk_cfg.parallel_sin), risk_cfg.horizon)
+                                          risk_cfg.parallel_sin, trig), risk_cfg.horizon)
         self._ped_cov = ph
         hv0, pv = self._odom_var
         hv, phh_var = grown_heading_variances(t_look, hv0, ph[0][0], self._walk[0],
                                               self._walk[1], risk_cfg.robot_heading_rate)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
-        # 6-input covariance, order (phi_R, phi_H, x_R, y_R, x_H, y_H): independent robot
-        # (odometry) and pedestrian (tracker) blocks
-        C = [
-            [hv, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, ph[0][0], 0.0, 0.0, ph[0][1], ph[0][2]],
-            [0.0, 0.0, pv, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, pv, 0.0, 0.0],
-            [0.0, ph[1][0], 0.0, 0.0, ph[1][1], ph[1][2]],
-            [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
-        ]
-        m = (phr, phh, xr, yr, xh, yh)
-        res = CrossingState._make(self._estimate(m, C, hv, pv, ph))
+        res = CrossingState._make(self._estimate(m, hv, pv, ph, trig))
         walking = vh >= self._min_ped_speed
         self._crossing = res._replace(valid=res.valid and walking)
         self._conflict = self._risk_terms(self._v_cmd)
@@ -278,24 +270,29 @@ class HRCrossingEnv(gym.Env):
             t_r = robot_arrival(res.s_robot, vr, self._v_cmd, self._accel, v_min)[0]
             self._t_cross = (t_r, res.s_human / vh_f)
 
-    def _estimate(self, m, C, hv, pv, ph):
+    def _estimate(self, m, hv, pv, ph, trig):
+        """The crossing estimate of the inputs ``m`` with the block-structured covariance
+        of odometry variances ``hv``, ``pv`` and the pedestrian block ``ph`` (see
+        :func:`_input_cov`); ``trig`` the mean headings' cosines and sines."""
         method = self._method
         if method == "linearization":
-            active = [i for i in range(6) if C[i][i] > 0.0]
-            return fastpath.linearize_scalar(m, C, active, self._tol)
+            return fastpath.linearize_blocks(m, hv, pv, ph, self._tol, trig)
         if method == "sigma_point":
             L = _block_cholesky(hv, pv, ph)
             if L is not None:
                 c, w, wc_sum = self._sigma_weights[6]
-                return fastpath.sigma_point_scalar(m, L, _ALL6, c, wc_sum, w, self._tol)
+                return fastpath.sigma_point_scalar(m, L, _ALL6, c, wc_sum, w, self._tol,
+                                                   trig)
+            C = _input_cov(hv, pv, ph)
             active = [i for i in range(6) if C[i][i] > 0.0]
             if not active:
-                return fastpath.linearize_scalar(m, C, active, self._tol)
+                return fastpath.linearize_scalar(m, C, active, self._tol, trig)
             scale = max(C[i][i] for i in active)
             L = fastpath._cholesky_active(C, active, scale)
             c, w, wc_sum = self._sigma_weights[len(active)]
-            return fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, self._tol)
-        est = estimate_crossing(np.array(m), np.array(C), method, **self._method_params)
+            return fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, self._tol, trig)
+        est = estimate_crossing(np.array(m), np.array(_input_cov(hv, pv, ph)), method,
+                                **self._method_params)
         return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
                 float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),
                 float(est.s_human), float(est.sin_angle), bool(est.valid))
@@ -493,6 +490,20 @@ class CrossingState(NamedTuple):
     s_human: float
     sin_angle: float
     valid: bool
+
+
+def _input_cov(hv, pv, ph) -> list[list[float]]:
+    """The 6-input covariance of :meth:`HRCrossingEnv._sense`, order (phi_R, phi_H, x_R,
+    y_R, x_H, y_H): independent robot (odometry: heading ``hv``, position ``pv``) and
+    pedestrian (tracker, grown: the 3x3 ``ph``) blocks."""
+    return [
+        [hv, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, ph[0][0], 0.0, 0.0, ph[0][1], ph[0][2]],
+        [0.0, 0.0, pv, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, pv, 0.0, 0.0],
+        [0.0, ph[1][0], 0.0, 0.0, ph[1][1], ph[1][2]],
+        [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
+    ]
 
 
 def _block_cholesky(hv, pv, ph):

@@ -88,15 +88,19 @@ def grown_heading_variances(t: float, robot_heading_var: float, human_heading_va
 
 def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human: float,
                      x_human: float, y_human: float, v_human: float,
-                     parallel_sin: float) -> float:
+                     parallel_sin: float, trig=None) -> float:
     """The pedestrian's time (s) to the crossing of the two mean paths, the look-ahead.
 
     ``s_H / v_H`` with ``s_H`` its signed distance along its heading to the robot's line;
     0 when the paths are within ``parallel_sin`` of parallel or the crossing is behind the
-    pedestrian (nothing ahead to grow the uncertainty for). ``v_human > 0``.
+    pedestrian (nothing ahead to grow the uncertainty for). ``v_human > 0``. ``trig``:
+    ``(cos, sin)`` of ``phi_robot`` then of ``phi_human``, when the caller has them.
     """
-    cr, sr = math.cos(phi_robot), math.sin(phi_robot)
-    ch, sh = math.cos(phi_human), math.sin(phi_human)
+    if trig is None:
+        cr, sr = math.cos(phi_robot), math.sin(phi_robot)
+        ch, sh = math.cos(phi_human), math.sin(phi_human)
+    else:
+        cr, sr, ch, sh = trig
     den = ch * sr - sh * cr  # u_H x u_R
     if abs(den) < parallel_sin:
         return 0.0
