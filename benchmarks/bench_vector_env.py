@@ -9,6 +9,8 @@ SAME_STEP autoresets) of ``HRCrossingVectorEnv.step`` under GoToGoal-like action
 speed, a mild turn), the same for ``CartPoleVectorEnv.step`` (random actions) at the
 same N, and the ratio of the single env's time per step (``gym.make``, same actions,
 reset when an episode ends) to the vector env's: the speed-up in env-steps per second.
+The ``pymunk floor`` column is ``Space.step`` alone (the env's own space, ``substeps``
+calls per control step) per env-step: what no change outside pymunk can go below.
 """
 
 from __future__ import annotations
@@ -43,6 +45,20 @@ def time_vector(n: int, env_steps: int, repeats: int) -> float:
     return median_per_call(lambda: env.step(actions), _calls(n, env_steps), repeats) / n
 
 
+def time_pymunk_floor(n: int, env_steps: int, repeats: int) -> float:
+    """``Space.step`` of the vector env's space, ``substeps`` times, per env-step."""
+    env = HRCrossingVectorEnv(num_envs=n)
+    env.reset(seed=0)
+    env.step(np.tile(np.float32([1.0, 0.2]), (n, 1)))  # bodies moving, as in a step
+    space, dt, sub = env.world.space, env.config.world.dt, env.config.world.substeps
+
+    def physics():
+        for _ in range(sub):
+            space.step(dt)
+
+    return median_per_call(physics, _calls(n, env_steps), repeats) / n
+
+
 def time_cartpole(n: int, env_steps: int, repeats: int) -> float:
     return cartpole_vector_step(n, _calls(n, env_steps), repeats)
 
@@ -67,14 +83,17 @@ def main(argv=None) -> int:
     env_steps, repeats = QUICK if args.quick else FULL
     t_single = time_single(max(200, env_steps // 10), repeats)
     print(f"{'what':<28} {'N':>5} {'us / env-step':>14} {'steps/s':>10} "
-          f"{'CartPoleVec us':>15} {'/ CartPoleVec':>14} {'vs single':>10}")
+          f"{'CartPoleVec us':>15} {'/ CartPoleVec':>14} {'vs single':>10} "
+          f"{'pymunk floor us':>16} {'floor / CartPoleVec':>20}")
     print(f"{'HRCrossing-v0 (single env)':<28} {1:>5} {t_single * 1e6:>14.3f} "
           f"{1 / t_single:>10.0f} {'':>15} {'':>14} {'1.0x':>10}")
     for n in SIZES:
         t_cart = time_cartpole(n, env_steps, repeats)
         t = time_vector(n, env_steps, repeats)
+        t_floor = time_pymunk_floor(n, env_steps, repeats)
         print(f"{'HRCrossingVectorEnv':<28} {n:>5} {t * 1e6:>14.3f} {1 / t:>10.0f} "
-              f"{t_cart * 1e6:>15.3f} {t / t_cart:>13.1f}x {t_single / t:>9.1f}x")
+              f"{t_cart * 1e6:>15.3f} {t / t_cart:>13.1f}x {t_single / t:>9.1f}x "
+              f"{t_floor * 1e6:>16.3f} {t_floor / t_cart:>19.1f}x")
     return 0
 
 
