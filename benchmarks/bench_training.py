@@ -2,6 +2,7 @@
 (one :class:`hrnav_env.envs.HRCrossingVectorEnv` through the SB3 adapter), in one run.
 
     python benchmarks/bench_training.py [--timesteps 20000] [--repeats 3] [--variant ...]
+    python benchmarks/bench_training.py --n-envs 64 --n-steps 32   # same 2048-step rollout
     python benchmarks/bench_training.py --quick
 
 Each repeat trains the variant (default ``risk_aware``, the config of
@@ -28,8 +29,9 @@ from agents.ppo import VARIANTS, load_config, train_variant
 KINDS = ("dummy", "native")
 
 
-def train_once(cfg: dict, variant: str, kind: str, timesteps: int, seed: int) -> dict:
-    vcfg = {**cfg[variant], "vec_env": kind}
+def train_once(cfg: dict, variant: str, kind: str, timesteps: int, seed: int,
+               overrides: dict) -> dict:
+    vcfg = {**cfg[variant], **overrides, "vec_env": kind}
     with tempfile.TemporaryDirectory() as tmp:
         state = train_variant(variant, {variant: vcfg}, timesteps=timesteps, run_dir=tmp,
                               seed=seed, progress=False, tensorboard=False,
@@ -42,17 +44,22 @@ def main(argv=None) -> int:
     parser.add_argument("--timesteps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--variant", choices=VARIANTS, default="risk_aware")
+    parser.add_argument("--n-envs", type=int, default=None, help="override n_envs")
+    parser.add_argument("--n-steps", type=int, default=None, help="override n_steps")
     parser.add_argument("--quick", action="store_true", help="4096 timesteps, one repeat")
     args = parser.parse_args(argv)
     timesteps, repeats = (4096, 1) if args.quick else (args.timesteps, args.repeats)
     cfg = load_config()
+    overrides = {k: v for k, v in (("n_envs", args.n_envs), ("n_steps", args.n_steps))
+                 if v is not None}
+    vcfg = {**cfg[args.variant], **overrides}
     runs: dict[str, list[dict]] = {k: [] for k in KINDS}
     for r in range(repeats):
         for kind in KINDS:
-            runs[kind].append(train_once(cfg, args.variant, kind, timesteps, seed=r))
+            runs[kind].append(train_once(cfg, args.variant, kind, timesteps, r, overrides))
     med = {k: statistics.median(s["steps_per_s"] for s in v) for k, v in runs.items()}
-    print(f"PPO {args.variant}: {timesteps} timesteps, n_envs {cfg[args.variant]['n_envs']}, "
-          f"median of {repeats}")
+    print(f"PPO {args.variant}: {timesteps} timesteps, n_envs {vcfg['n_envs']}, n_steps "
+          f"{vcfg['n_steps']}, median of {repeats}")
     print(f"{'vec_env':<8} {'steps/s':>9} {'wall (s)':>9} {'env share':>10} "
           f"{'vs dummy':>9}")
     for kind, sessions in runs.items():

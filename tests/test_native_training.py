@@ -137,3 +137,18 @@ def test_unknown_vec_env_is_refused():
     with pytest.raises(TrainingError, match="vec_env must be one of"):
         train_variant("naive", {"naive": {**cfg["naive"], "vec_env": "threads"}},
                       timesteps=64, progress=False, tensorboard=False)
+
+
+def test_training_benchmark_quick_mode_runs():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, str(repo / "benchmarks" / "bench_training.py"),
+                          "--quick"], cwd=repo, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert res.returncode == 0, res.stdout + res.stderr
+    rows = {line.split()[0]: line for line in res.stdout.splitlines() if line.strip()}
+    assert {"dummy", "native"} <= set(rows) and "vs dummy" in res.stdout

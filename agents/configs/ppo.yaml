@@ -10,7 +10,10 @@
 #
 # Keys of a variant
 #   env_kwargs      gym.make("HRCrossing-v0", **env_kwargs) overrides (train.py --env adds more)
-#   n_envs          parallel training envs; vec_env: dummy (one process) or subproc
+#   n_envs          parallel training envs; vec_env: dummy (one process), subproc (one
+#                   process per env) or native (all envs in one HRCrossingVectorEnv, the
+#                   same episodes as dummy for the same seed to rounding; faster only for
+#                   large n_envs: python benchmarks/bench_training.py)
 #   n_timesteps     default training budget (env steps over all envs)
 #   checkpoint_freq save a checkpoint every this many env steps (all envs together)
 #   policy, policy_kwargs and the PPO arguments: passed to stable_baselines3.PPO as they are
