@@ -58,6 +58,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_world.py
 	$(BIN)/python benchmarks/bench_batch_world.py
 	$(BIN)/python benchmarks/bench_vector_env.py
+	$(BIN)/python benchmarks/bench_crowd.py
+	$(BIN)/python benchmarks/bench_training.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -18,6 +18,7 @@ SCRIPTS = {
     "bench_world.py": (None, "World.step (ou_walker"),
     "bench_batch_world.py": (None, "/ CartPoleVec"),
     "bench_vector_env.py": ("gymnasium", "/ CartPoleVec"),
+    "bench_crowd.py": ("gymnasium", "x K=1"),
 }
 
 

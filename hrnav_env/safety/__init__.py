@@ -23,7 +23,7 @@ def __getattr__(name):
         from . import shield
 
         return getattr(shield, name)
-    if name in ("SafetyGymnasiumWrapper", "CostPenaltyReward"):
+    if name in ("SafetyGymnasiumWrapper", "CostPenaltyReward", "VectorCostPenaltyReward"):
         from . import wrappers
 
         return getattr(wrappers, name)
@@ -31,7 +31,7 @@ def __getattr__(name):
 
 
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
-           "SafetyShield", "VectorSafetyShield", "arrival_risk", "arrival_risk_batch",
-           "conflict_event", "conflict_probability", "conflict_probability_batch",
-           "conflict_risk", "conflict_risk_batch", "passing_risk", "passing_risk_batch",
-           "robot_arrival", "robot_arrival_batch"]
+           "SafetyShield", "VectorCostPenaltyReward", "VectorSafetyShield", "arrival_risk",
+           "arrival_risk_batch", "conflict_event", "conflict_probability",
+           "conflict_probability_batch", "conflict_risk", "conflict_risk_batch",
+           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]
