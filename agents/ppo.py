@@ -63,13 +63,14 @@ VARIANTS = ("naive", "risk_aware", "lagrangian")
 #: The hyperparameter file.
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "ppo.yaml"
 #: Env id for training envs: the ``module:`` prefix makes a subprocess import hrnav_env.
+#: A variant section's ``env_id`` (e.g. ``HRCrowd-v0``) trains on another hrnav env.
 TRAIN_ENV_ID = "hrnav_env:HRCrossing-v0"
 #: Training seeds must stay below this: the first evaluation seed (``EVAL_SEED_START``).
 MAX_TRAIN_SEED = EVAL_SEED_START
 
 #: Keys of a variant that are not PPO arguments.
-_RUN_KEYS = {"env_kwargs", "n_envs", "vec_env", "n_timesteps", "checkpoint_freq", "policy",
-             "policy_kwargs"}
+_RUN_KEYS = {"env_id", "env_kwargs", "n_envs", "vec_env", "n_timesteps", "checkpoint_freq",
+             "policy", "policy_kwargs"}
 _VARIANT_KEYS = {
     "naive": set(),
     "risk_aware": {"cost_lambda"},
@@ -146,6 +147,7 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
                             f"{vcfg.get('vec_env')!r}")
     if not isinstance(vcfg["env_kwargs"] or {}, dict):
         raise TrainingError(f"{variant}.env_kwargs must be a mapping")
+    env_id_of(vcfg, variant)
     for key in _VARIANT_KEYS[variant]:
         v = vcfg[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -166,13 +168,36 @@ def _variant_cfg(variant: str, cfg: dict) -> dict:
     return copy.deepcopy(vcfg)
 
 
-def check_env_kwargs(env_kwargs: dict) -> dict:
-    """Build the env config once (fails early with the env's own message); returns it."""
-    from hrnav_env import HRCrossingConfig
+def env_id_of(vcfg: dict, variant: str = "variant") -> str:
+    """The training env id of a variant section: its ``env_id`` (an hrnav env registered
+    with Gymnasium, with or without the ``hrnav_env:`` prefix) or :data:`TRAIN_ENV_ID`;
+    always returned with the prefix (subprocess workers import the package from it)."""
+    import hrnav_env
 
+    env_id = vcfg.get("env_id", TRAIN_ENV_ID)
+    bare = env_id.split(":", 1)[-1] if isinstance(env_id, str) else None
+    if bare not in hrnav_env.ENVS:
+        raise TrainingError(f"{variant}.env_id must be one of {sorted(hrnav_env.ENVS)}; got "
+                            f"{env_id!r}")
+    return f"hrnav_env:{bare}"
+
+
+def vector_env_class(env_id: str):
+    """The native vector env class of a registered hrnav env id (its vector entry point)."""
+    import importlib
+
+    import hrnav_env
+
+    module, name = hrnav_env.ENVS[env_id.split(":", 1)[-1]][1].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def check_env_kwargs(env_kwargs: dict, env_id: str = TRAIN_ENV_ID) -> dict:
+    """Build the env config once (fails early with the env's own message); returns it."""
+    config_class = vector_env_class(env_id).config_class
     kwargs = {k: v for k, v in env_kwargs.items() if k != "max_episode_steps"}
     try:
-        return HRCrossingConfig.from_kwargs(None, **kwargs).to_dict()
+        return config_class.from_kwargs(None, **kwargs).to_dict()
     except (ValueError, TypeError) as exc:
         raise TrainingError(f"invalid environment option: {exc}") from exc
 
@@ -256,10 +281,11 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
     """
     lam = None if cost_lambda is None else float(cost_lambda)
     kind = variant_cfg.get("vec_env", "dummy")
+    env_id = env_id_of(variant_cfg)
     if kind == "native":
-        venv = _native_vec_env(variant_cfg.get("env_kwargs") or {}, int(n_envs), lam)
+        venv = _native_vec_env(variant_cfg.get("env_kwargs") or {}, int(n_envs), lam, env_id)
     else:
-        fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam,
+        fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam, env_id=env_id,
                            ignore_sigint=kind == "subproc") for _ in range(int(n_envs))]
         venv = SubprocVecEnv(fns) if kind == "subproc" else DummyVecEnv(fns)
     venv.seed(int(seed))
@@ -268,15 +294,15 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
                       info_keywords=("is_success", "collision"))
 
 
-def _native_vec_env(env_kwargs: dict, n_envs: int, lam: float | None) -> VecEnv:
+def _native_vec_env(env_kwargs: dict, n_envs: int, lam: float | None,
+                    env_id: str = TRAIN_ENV_ID) -> VecEnv:
     """``n_envs`` envs in one native vector env (``env_kwargs`` as for ``gym.make``, with
     the registration's time limit unless they set ``max_episode_steps``), penalised by
     ``lam`` unless it is None, as an SB3 ``VecEnv``."""
     from hrnav_env.envs.sb3 import sb3_vec_env
-    from hrnav_env.envs.vector import HRCrossingVectorEnv
     from hrnav_env.safety.wrappers import VectorCostPenaltyReward
 
-    venv = HRCrossingVectorEnv(num_envs=n_envs, **env_kwargs)
+    venv = vector_env_class(env_id)(num_envs=n_envs, **env_kwargs)
     if lam is not None:
         venv = VectorCostPenaltyReward(venv, lam=lam)
     return sb3_vec_env(venv)
@@ -426,7 +452,7 @@ def check_resumable(variant: str, cfg: dict, run_dir: Path | str) -> Path | None
         return None
     path = point[0]
     model = load_model(path)
-    env = gym.make(TRAIN_ENV_ID, **(vcfg.get("env_kwargs") or {}))
+    env = gym.make(env_id_of(vcfg, variant), **(vcfg.get("env_kwargs") or {}))
     want = tuple(env.observation_space.shape)
     env.close()
     have = tuple(model.observation_space.shape)
@@ -531,7 +557,7 @@ def train_variant(
     if target < 1:
         raise TrainingError(f"timesteps must be >= 1; got {target}")
     check_seed(seed, n_envs)
-    check_env_kwargs(vcfg.get("env_kwargs") or {})
+    check_env_kwargs(vcfg.get("env_kwargs") or {}, env_id_of(vcfg, variant))
     if torch_threads is not None:
         import torch
 

@@ -127,7 +127,8 @@ def test_quick_run_writes_results_report_plots_and_resumes(capsys, tmp_path):
     assert code == 0, stdout
     res = json.loads((out / "results.json").read_text())
     assert res["settings"]["seeds"] == 2 and res["settings"]["quick"]
-    assert len(res["runs"]) == len(VARIANTS) * 2
+    assert len(res["runs"]) == len(VARIANTS) * 2 * len(cli.default_envs())
+    assert not res["skipped"]  # PPO trains on every registered hrnav env
     for run in res["runs"]:
         assert set(run) == {"env_id", "variant", "seed", "metrics"}
         m = run["metrics"]

@@ -37,8 +37,10 @@ from .variants import VARIANTS, shield_threshold, training_section
 
 #: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
 TRAIN_SEED_STRIDE = 1000
-#: PPO env ids the trainer can build (agents.ppo trains HRCrossing-v0 only).
-TRAINABLE_ENVS = ("HRCrossing-v0",)
+#: Envs trained on the native vector env (``vec_env: native``): their single env is the
+#: N = 1 view of the batched engine, so one vector env of ``n_envs`` is much cheaper than
+#: ``n_envs`` single envs.
+NATIVE_TRAINING_ENVS = ("HRCrowd-v0",)
 
 
 def safe_name(env_id: str) -> str:
@@ -76,9 +78,13 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
          cfg: dict) -> tuple[list[dict], list[dict], list[dict]]:
     """The training jobs, evaluation jobs and skipped trials of a benchmark.
 
-    ``timesteps`` maps a model variant to its training target. Learned variants on an env
-    the trainer cannot build are skipped (listed with the reason).
+    ``timesteps`` maps a model variant to its training target. A learned variant trains
+    with its ``ppo.yaml`` section on ``env_id`` (:data:`NATIVE_TRAINING_ENVS` on the native
+    vector env); on an env that is not one of hrnav's (``hrnav_env.ENVS``) it cannot be
+    trained and is skipped (listed with the reason).
     """
+    import hrnav_env
+
     out = Path(out)
     train_jobs: dict[tuple, dict] = {}
     eval_jobs, skipped = [], []
@@ -86,10 +92,10 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
         for name in variants:
             v = VARIANTS[name]
             for k in range(seeds):
-                if v.learned and env_id not in TRAINABLE_ENVS:
+                if v.learned and env_id not in hrnav_env.ENVS:
                     skipped.append({"env_id": env_id, "variant": name, "seed": k,
                                     "reason": "agents.ppo.train_variant trains "
-                                              f"{', '.join(TRAINABLE_ENVS)} only"})
+                                              f"{', '.join(hrnav_env.ENVS)} only"})
                     continue
                 job = {"env_id": env_id, "variant": name, "seed": k, "episodes": episodes,
                        "seed_start": eval_seed_start(k, episodes),
@@ -98,6 +104,9 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
                 if v.learned:
                     model = v.model_name
                     section = training_section(VARIANTS[model], cfg)
+                    section["env_id"] = env_id
+                    if env_id in NATIVE_TRAINING_ENVS:
+                        section["vec_env"] = "native"
                     run_dir = model_run_dir(out, env_id, model, k)
                     key = (env_id, model, k)
                     if key not in train_jobs:
@@ -288,5 +297,5 @@ def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, thre
     return out
 
 
-__all__ = ["TRAINABLE_ENVS", "finished", "model_done", "plan", "ray_available",
+__all__ = ["NATIVE_TRAINING_ENVS", "finished", "model_done", "plan", "ray_available",
            "run_eval_job", "run_local", "run_ray", "run_training_job"]
