@@ -139,6 +139,35 @@ def test_unknown_vec_env_is_refused():
                       timesteps=64, progress=False, tensorboard=False)
 
 
+@pytest.mark.parametrize("vec_env", ["native", "dummy"])
+def test_a_section_env_id_trains_on_the_crowd(tmp_path, vec_env):
+    """env_id: HRCrowd-v0 trains on its own observation (86 entries at K = 5), on the
+    native vector env or on single envs, and resumes against the same env."""
+    cfg = load_config()
+    vcfg = {**cfg["risk_aware"], "env_id": "HRCrowd-v0", "vec_env": vec_env, "n_envs": 2,
+            "n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    st = train_variant("risk_aware", {"risk_aware": vcfg}, timesteps=128, run_dir=tmp_path,
+                       progress=False, tensorboard=False, log=lambda _m: None)
+    assert st["completed"]
+    model = PPO.load(tmp_path / "risk_aware" / "model.zip")
+    assert model.observation_space == gym.make("HRCrowd-v0").observation_space
+    st2 = train_variant("risk_aware", {"risk_aware": vcfg}, timesteps=256, run_dir=tmp_path,
+                        resume=True, progress=False, tensorboard=False, log=lambda _m: None)
+    assert st2["num_timesteps"] >= 256
+    # the same model is no HRCrossing-v0 model: resuming it there is refused
+    from agents.ppo import check_resumable
+
+    with pytest.raises(TrainingError, match="incompatible"):
+        check_resumable("risk_aware", {**vcfg, "env_id": "HRCrossing-v0"}, tmp_path)
+
+
+def test_unknown_env_id_is_refused():
+    cfg = load_config()
+    with pytest.raises(TrainingError, match="env_id must be one of"):
+        train_variant("naive", {"naive": {**cfg["naive"], "env_id": "CartPole-v1"}},
+                      timesteps=64, progress=False, tensorboard=False)
+
+
 def test_training_benchmark_quick_mode_runs():
     import os
     import subprocess
