@@ -170,7 +170,7 @@ def test_quick_run_writes_results_report_plots_and_resumes(capsys, tmp_path):
     model_stamp = os.stat(out / "models/HRCrossing-v0/naive/seed0/naive/model.zip").st_mtime_ns
     code, stdout, _ = run_cli(["--quick", "--out", str(out), "--no-plots"], capsys)
     assert code == 0
-    assert f"{len(VARIANTS) * 2} done already" in stdout
+    assert f"{len(VARIANTS) * 2 * len(cli.default_envs())} done already" in stdout
     assert [os.stat(p).st_mtime_ns for p in trial_files] == stamps
     assert os.stat(out / "models/HRCrossing-v0/naive/seed0/naive/model.zip").st_mtime_ns \
         == model_stamp
@@ -208,7 +208,8 @@ def test_failed_trial_is_reported_and_exit_1(capsys, tmp_path, monkeypatch):
         return train, evals, skipped
 
     monkeypatch.setattr(r, "plan", broken_plan)
-    code, _, err = run_cli(["--variants", "goto", "--seeds", "1", "--episodes", "2",
+    code, _, err = run_cli(["--envs", "HRCrossing-v0", "--variants", "goto", "--seeds", "1",
+                            "--episodes", "2",
                             "--no-plots", "--out", str(tmp_path / "o")], capsys)
     assert code == 1 and "failed" in err
     res = json.loads((tmp_path / "o/results.json").read_text())
