@@ -122,39 +122,24 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         return np.lexsort((self.world.separation, -risk), axis=-1)
 
     def _observe(self) -> np.ndarray:
-        s, w = self._s, self.world
+        s = self._s
         n, k, n_slots = self.num_envs, self.n_peds, self.n_slots
-        R, rc, oc = w.robots, self.config.robot, self.config.observation
-        first = slice(0, None, k)
-        phr, xr, yr = s["phr"][first], s["xr"][first], s["yr"][first]
-        c, sn = np.cos(phr), np.sin(phr)
-        inv_d, inv_v = self._inv_d, self._inv_v
-        gx, gy = R.goal_x - xr, R.goal_y - yr
-        gd = np.hypot(gx, gy)
-        far = gd > 1e-9
-        with np.errstate(divide="ignore", invalid="ignore"):
-            gc = np.where(far, (c * gx + sn * gy) / gd, 1.0)
-            gs = np.where(far, (-sn * gx + c * gy) / gd, 0.0)
-        head = [gd * inv_d, gc, gs, R.v / rc.max_v, R.omega / rc.max_omega]
+        oc = self.config.observation
+        c, sn, head = self._robot_block()
         if oc.observe_crossing and oc.crossing_covariance:
             head.append(self._env_risk())
         head = np.stack(head, axis=-1)
 
         # per-pedestrian rows (M = N K) in each robot's frame
         cr, sr = np.repeat(c, k), np.repeat(sn, k)
-        xr_m, yr_m, v_m = s["xr"], s["yr"], np.repeat(R.v, k)
-        dx, dy = s["xh"] - xr_m, s["yh"] - yr_m
-        vh, phh = s["vh"], s["phh"]
-        rvx = vh * np.cos(phh) - v_m * cr
-        rvy = vh * np.sin(phh) - v_m * sr
-        cols = [np.ones(n * k), (cr * dx + sr * dy) * inv_d, (-sr * dx + cr * dy) * inv_d,
-                (cr * rvx + sr * rvy) * inv_v, (-sr * rvx + cr * rvy) * inv_v]
+        cols = [np.ones(n * k),
+                *self._pedestrian_block(cr, sr, np.repeat(self.world.robots.v, k))]
         rows = np.stack(cols, axis=-1)
         if oc.observe_crossing:
             feats = crossing_features_batch(
                 s["valid"], s["xc"], s["yc"], s["pxx"], s["pxy"], s["pyy"], s["s_r"],
-                s["s_h"], s["t_r"], s["t_h"], s["risk"], xr_m, yr_m, cr, sr, inv_d,
-                self._inv_t, oc.std_scale, oc.crossing_covariance)
+                s["s_h"], s["t_r"], s["t_h"], s["risk"], s["xr"], s["yr"], cr, sr,
+                self._inv_d, self._inv_t, oc.std_scale, oc.crossing_covariance)
             rows = np.concatenate([rows, feats], axis=-1)
         rows = rows.reshape(n, k, -1)
 

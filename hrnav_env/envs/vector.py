@@ -484,35 +484,49 @@ class HRCrossingVectorEnv(VectorEnv):
     def _env_risk(self) -> np.ndarray:
         return self._combined_risk(self._s["risk"].reshape(self.num_envs, self.n_peds))
 
-    def _observe(self) -> np.ndarray:
-        """HRCrossingEnv._observe for every env (pedestrian 0 of each env)."""
+    def _robot_block(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """Each env's estimated heading as ``(cos, sin)`` and observation entries 0-4 (goal
+        distance and bearing in the robot frame, own speeds), arrays of shape (N,)."""
         s, w, k = self._s, self.world, self.n_peds
         first = slice(0, None, k)
         phr, xr, yr = s["phr"][first], s["xr"][first], s["yr"][first]
-        phh, xh, yh, vh = s["phh"][first], s["xh"][first], s["yh"][first], s["vh"][first]
-        R, rc, oc = w.robots, self.config.robot, self.config.observation
+        R, rc = w.robots, self.config.robot
         c, sn = np.cos(phr), np.sin(phr)
-        inv_d, inv_v = self._inv_d, self._inv_v
         gx, gy = R.goal_x - xr, R.goal_y - yr
         gd = np.hypot(gx, gy)
         far = gd > 1e-9
         with np.errstate(divide="ignore", invalid="ignore"):
             gc = np.where(far, (c * gx + sn * gy) / gd, 1.0)
             gs = np.where(far, (-sn * gx + c * gy) / gd, 0.0)
-        dx, dy = xh - xr, yh - yr
-        v = R.v
+        return c, sn, [gd * self._inv_d, gc, gs, R.v / rc.max_v, R.omega / rc.max_omega]
+
+    def _pedestrian_block(self, c, sn, v, pick=slice(None)) -> list[np.ndarray]:
+        """Observation entries 5-8 of the pedestrian rows ``pick``: tracked position and
+        velocity relative to the robot, in the robot frame (``c, sn``: its heading's cos
+        and sin, ``v`` its speed, one per row)."""
+        s, inv_d, inv_v = self._s, self._inv_d, self._inv_v
+        xr, yr = s["xr"][pick], s["yr"][pick]
+        phh, vh = s["phh"][pick], s["vh"][pick]
+        dx, dy = s["xh"][pick] - xr, s["yh"][pick] - yr
         rvx = vh * np.cos(phh) - v * c
         rvy = vh * np.sin(phh) - v * sn
-        cols = [gd * inv_d, gc, gs, v / rc.max_v, R.omega / rc.max_omega,
-                (c * dx + sn * dy) * inv_d, (-sn * dx + c * dy) * inv_d,
+        return [(c * dx + sn * dy) * inv_d, (-sn * dx + c * dy) * inv_d,
                 (c * rvx + sn * rvy) * inv_v, (-sn * rvx + c * rvy) * inv_v]
+
+    def _observe(self) -> np.ndarray:
+        """HRCrossingEnv._observe for every env (pedestrian 0 of each env)."""
+        s, k, oc = self._s, self.n_peds, self.config.observation
+        first = slice(0, None, k)
+        c, sn, cols = self._robot_block()
+        cols += self._pedestrian_block(c, sn, self.world.robots.v, first)
         obs = np.stack(cols, axis=-1)
         if oc.observe_crossing:
             feats = crossing_features_batch(
                 s["valid"][first], s["xc"][first], s["yc"][first], s["pxx"][first],
                 s["pxy"][first], s["pyy"][first], s["s_r"][first], s["s_h"][first],
-                s["t_r"][first], s["t_h"][first], self._env_risk(), xr, yr, c, sn, inv_d,
-                self._inv_t, oc.std_scale, oc.crossing_covariance)
+                s["t_r"][first], s["t_h"][first], self._env_risk(), s["xr"][first],
+                s["yr"][first], c, sn, self._inv_d, self._inv_t, oc.std_scale,
+                oc.crossing_covariance)
             obs = np.concatenate([obs, feats], axis=-1)
         obs = obs.astype(np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
