@@ -43,11 +43,11 @@ def main(argv=None) -> int:
     base = time_env(HRCrossingVectorEnv(n), env_steps, repeats)
     print(f"N = {n}; CartPoleVectorEnv {ref * 1e6:.3f} us/env-step (reference)")
     print(f"{'env':<26}{'us/env-step':>12}{'x K=1':>8}{'x CartPole':>12}")
-    print(f"{'HRCrossing-v0 (K = 1)':<26}{base * 1e6:>12.2f}{1.0:>8.2f}{base / ref:>12.1f}")
+    print(f"{'HRCrossing-v0 (K = 1)':<26}{base * 1e6:>12.2f}{1.0:>7.2f}x{base / ref:>11.1f}x")
     for k in (1, 5, 10):
         t = time_env(HRCrowdVectorEnv(n, n_peds=k), env_steps, repeats)
         name = f"HRCrowd-v0 (K = {k})"
-        print(f"{name:<26}{t * 1e6:>12.2f}{t / base:>8.2f}{t / ref:>12.1f}")
+        print(f"{name:<26}{t * 1e6:>12.2f}{t / base:>7.2f}x{t / ref:>11.1f}x")
     return 0
 
 
