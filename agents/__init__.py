@@ -1,7 +1,7 @@
 """Agents for ``HRCrossing-v0``: rule-based baselines, evaluation (and PPO training).
 
 ``import agents`` is cheap (numpy only): the baselines are imported eagerly, the
-evaluation API (:mod:`agents.evaluate`, which needs gymnasium and, for plots, matplotlib)
+evaluation API (:mod:`agents.evaluation`, which needs gymnasium and, for plots, matplotlib)
 on first use of one of its names.
 """
 
@@ -29,9 +29,9 @@ _EVALUATE_NAMES = (
 
 def __getattr__(name):
     if name in _EVALUATE_NAMES:
-        from . import evaluate
+        from . import evaluation
 
-        return getattr(evaluate, name)
+        return getattr(evaluation, name)
     raise AttributeError(f"module 'agents' has no attribute {name!r}")
 
 

@@ -55,7 +55,7 @@ from stable_baselines3.common.vec_env import (
 
 from hrnav_env import CostPenaltyReward
 
-from .evaluate import EVAL_SEED_START
+from .evaluation import EVAL_SEED_START
 from .lagrangian import EpisodeCostCallback, LagrangianCallback, check_lagrangian_params
 
 #: Training variants, in the order they are trained.

@@ -109,11 +109,13 @@ def test_train_eval_only_refuses_an_unusable_run_dir(tmp_path):
 def test_evaluate_refuses_an_unusable_out_before_any_episode(tmp_path, kind, sweep, capsys,
                                                              monkeypatch):
     import agents.evaluate as ev
+    from agents.evaluation import report, sweeps
 
     def no_episodes(*args, **kwargs):
         raise AssertionError("an episode ran before --out was checked")
 
-    monkeypatch.setattr(ev, "run_episodes", no_episodes)
+    for module in (report, sweeps):  # where the evaluations look the function up
+        monkeypatch.setattr(module, "run_episodes", no_episodes)
     path = _unusable(kind, tmp_path)
     with pytest.raises(SystemExit) as exc:
         ev.main(["--policies", "goto", "--episodes", "1", "--out", str(path),
@@ -141,9 +143,10 @@ def test_evaluate_refuses_an_unusable_out_before_any_episode(tmp_path, kind, swe
 def test_evaluate_list_options_are_checked_by_argparse(argv, words, capsys, monkeypatch,
                                                        tmp_path):
     import agents.evaluate as ev
+    from agents.evaluation import cli
 
     calls = []
-    monkeypatch.setattr(ev, "sweep", lambda *a, **k: calls.append((a, k)) or {
+    monkeypatch.setattr(cli, "sweep", lambda *a, **k: calls.append((a, k)) or {
         "markdown": "", "files": {}})
     base = ["--sweep", "--episodes", "1", "--out", str(tmp_path / "out")]
     if "--policies" not in argv:

@@ -249,13 +249,13 @@ def plot_learning_curves(curves: dict, path: Path) -> Path | None:
     ``curves``: ``{env: {model: [curve per seed]}}`` of :func:`learning_curve` tuples."""
     import matplotlib as mpl
 
-    from ..evaluate import _RC, PALETTE, _figure, _save
+    from ..evaluation import PALETTE, PLOT_STYLE, new_figure, save_figure
 
     envs = [e for e in curves if any(curves[e].values())]
     if not envs:
         return None
-    with mpl.rc_context(_RC):
-        fig = _figure(4.2 * len(envs) + 1.5, 5.2)
+    with mpl.rc_context(PLOT_STYLE):
+        fig = new_figure(4.2 * len(envs) + 1.5, 5.2)
         axes = np.asarray(fig.subplots(2, len(envs), squeeze=False))
         for j, env_id in enumerate(envs):
             for i, (model, per_seed) in enumerate(curves[env_id].items()):
@@ -282,7 +282,7 @@ def plot_learning_curves(curves: dict, path: Path) -> Path | None:
             axes[1, j].set_xlabel("env steps")
             if axes[0, j].get_legend_handles_labels()[0]:
                 axes[0, j].legend(loc="lower right", frameon=False, fontsize=8)
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
@@ -291,14 +291,14 @@ def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
     A variant without any successful run (no time to goal) is not drawn."""
     import matplotlib as mpl
 
-    from ..evaluate import _RC, MARKERS, PALETTE, _figure, _save
+    from ..evaluation import MARKERS, PALETTE, PLOT_STYLE, new_figure, save_figure
 
     envs = list(aggregate_)
     if not envs:
         return None
     names = [v for v in VARIANTS if any(v in aggregate_[e] for e in envs)]
-    with mpl.rc_context(_RC):
-        fig = _figure(4.6 * len(envs) + 1.8, 3.8)
+    with mpl.rc_context(PLOT_STYLE):
+        fig = new_figure(4.6 * len(envs) + 1.8, 3.8)
         axes = np.asarray(fig.subplots(1, len(envs), squeeze=False))[0]
         for ax, env_id in zip(axes, envs, strict=True):
             for i, name in enumerate(names):
@@ -323,7 +323,7 @@ def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
         handles, labels = axes[0].get_legend_handles_labels()
         if handles:
             fig.legend(handles, labels, loc="outside right center", frameon=False)
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 __all__ = ["PAIRS", "aggregate", "learning_curve", "markdown", "paired",

@@ -32,7 +32,7 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
-from ..evaluate import EVAL_SEED_START
+from ..evaluation import EVAL_SEED_START
 from .variants import VARIANTS, shield_threshold, training_section
 
 #: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
@@ -198,7 +198,7 @@ def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print
     pin_threads(threads)
     from hrnav_env.cli import jsonable
 
-    from ..evaluate import run_episodes
+    from ..evaluation import run_episodes
     from ..metrics import run_metrics
 
     t0 = time.perf_counter()

@@ -1,0 +1,289 @@
+"""Evaluation episodes: one policy on fixed seeds, each episode's outcome and metrics.
+
+Seeds and metric definitions: :mod:`agents.evaluation` (package docstring).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .. import metrics as nav_metrics
+
+#: The environment the evaluator builds unless told otherwise.
+DEFAULT_ENV_ID = "HRCrossing-v0"
+
+#: First evaluation seed: episode ``i`` uses ``EVAL_SEED_START + i``. Training and tuning
+#: use seeds below this.
+EVAL_SEED_START = 1_000_000
+
+
+# ======================================================================================
+# episodes
+# ======================================================================================
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome and metrics of one evaluation episode (module docstring for definitions).
+
+    ``trajectory`` (recorded for ``n_trajectories`` episodes of a run, see
+    :func:`run_episodes`) is a dict of numpy arrays over the ``steps + 1`` states (reset
+    state first): ``t`` (s),
+    ``robot`` (x, y, theta, v), ``pedestrian`` (true x, y, heading, speed),
+    ``ped_estimate`` (tracked x, y, heading, speed), ``crossing_mean`` (n, 2),
+    ``crossing_cov`` (n, 2, 2), ``crossing_valid`` (n,), ``cost`` (n,), ``shield_active``
+    (n,), plus ``robot_goal``, ``ped_goal`` (x, y), ``robot_radius``, ``ped_radius`` (m).
+    ``conflict`` is the scenario's conflict flag (``info["scenario"].conflict``: the
+    straight paths would meet within the scenario's gap), or None if unknown.
+    ``metrics`` holds the social-navigation metrics of the episode
+    (:func:`agents.metrics.episode_metrics`, every episode).
+    """
+
+    seed: int
+    success: bool
+    collision: bool
+    timeout: bool
+    steps: int
+    time_to_goal: float | None
+    min_separation: float
+    discomfort_steps: int
+    discomfort: bool
+    cost: float
+    mean_cost: float
+    path_length: float
+    shield_steps: int
+    trajectory: dict | None = field(default=None, repr=False)
+    conflict: bool | None = None
+    metrics: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self, trajectory: bool = False) -> dict:
+        """Plain dict (JSON-ready); the trajectory only if asked (as lists)."""
+        d = {k: v for k, v in asdict(self).items() if k != "trajectory"}
+        if trajectory and self.trajectory is not None:
+            d["trajectory"] = {k: np.asarray(v).tolist() for k, v in self.trajectory.items()}
+        return d
+
+
+def make_env(env_kwargs: dict | None = None, shield: float | None = None,
+             env_id: str = DEFAULT_ENV_ID):
+    """``gym.make(env_id, **env_kwargs)`` (default ``HRCrossing-v0``), wrapped in
+    ``SafetyShield(threshold=shield)`` unless ``shield`` is None."""
+    import gymnasium as gym
+
+    import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
+    from hrnav_env.safety import SafetyShield
+
+    env = gym.make(env_id, **dict(env_kwargs or {}))
+    if shield is not None:
+        env = SafetyShield(env, threshold=shield)
+    return env
+
+
+def check_policy_obs(policy, env) -> None:
+    space = getattr(policy, "observation_space", None)
+    shape = getattr(space, "shape", None)
+    if shape is not None and tuple(shape) != tuple(env.observation_space.shape):
+        raise ValueError(
+            f"policy expects observations of shape {tuple(shape)} but the environment gives "
+            f"{tuple(env.observation_space.shape)}; pass the env_kwargs it was trained with "
+            "(naive: observe_crossing=False, mean-only: crossing_covariance=False)"
+        )
+
+
+def _progress(iterable, total: int, desc: str, enabled: bool):
+    if not enabled:
+        return iterable
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover - tqdm is in the train extra
+        return iterable
+    return tqdm(iterable, total=total, desc=desc, leave=False, dynamic_ncols=True)
+
+
+def run_episodes(
+    policy,
+    env_kwargs: dict | None = None,
+    n_episodes: int = 500,
+    seed_start: int = EVAL_SEED_START,
+    deterministic: bool = True,
+    shield: float | None = None,
+    n_trajectories: int = 0,
+    progress: bool = False,
+    trajectories_from: str = "conflict",
+    label: str | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+) -> list[EpisodeResult]:
+    """Run ``policy`` for ``n_episodes`` episodes, episode ``i`` seeded ``seed_start + i``.
+
+    Parameters
+    ----------
+    policy
+        Anything with SB3's ``predict``; it gets one unbatched observation per call, with
+        ``state`` carried over and ``episode_start`` True on an episode's first step.
+    env_kwargs : dict, optional
+        Overrides for ``gym.make("HRCrossing-v0", ...)`` (e.g. ``observe_crossing=False``
+        for a naive policy, ``heading_std=0.2``, ``max_episode_steps=N``).
+    deterministic : bool
+        Passed to ``predict`` (default True). With ``False`` and an SB3 model, the model's
+        ``set_random_seed(seed_start)`` is called first so sampled actions repeat too.
+    shield : float, optional
+        Wrap the env in ``SafetyShield(env, threshold=shield)``.
+    n_trajectories : int
+        Record :attr:`EpisodeResult.trajectory` for this many episodes: the first ones
+        whose scenario is a conflict (``trajectories_from="conflict"``, the default: the
+        encounters worth plotting) or simply the first ones (``"first"``). The conflict
+        flag is drawn at reset from the seed alone, so every policy run on the same seeds
+        records the same episodes.
+    progress : bool
+        Show a tqdm progress bar (stderr), labelled ``label`` (default: the policy's
+        ``name`` or class).
+    env_id : str
+        The registered env to build (default ``HRCrossing-v0``).
+    """
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) \
+            or n_episodes < 1:
+        raise ValueError(f"n_episodes must be an integer >= 1; got {n_episodes!r}")
+    if not hasattr(policy, "predict"):
+        raise ValueError(f"policy must have an SB3-style predict(); got {type(policy).__name__}")
+    if trajectories_from not in ("conflict", "first"):
+        raise ValueError("trajectories_from must be 'conflict' or 'first'; got "
+                         f"{trajectories_from!r}")
+    env = make_env(env_kwargs, shield, env_id)
+    try:
+        check_policy_obs(policy, env)
+        if not deterministic and hasattr(policy, "set_random_seed"):
+            policy.set_random_seed(int(seed_start))
+        base = env.unwrapped
+        cfg = base.config
+        dt = float(cfg.world.control_dt)
+        radii = (float(cfg.robot.radius), float(cfg.pedestrian.radius))
+        goal_tolerance = float(cfg.robot.goal_tolerance)
+        name = label if label is not None else getattr(policy, "name", type(policy).__name__)
+        out = []
+        n_rec = 0
+
+        def want(spec) -> bool:
+            return n_rec < n_trajectories and (trajectories_from == "first"
+                                               or bool(getattr(spec, "conflict", True)))
+
+        for i in _progress(range(int(n_episodes)), int(n_episodes), str(name), progress):
+            res = _episode(env, policy, int(seed_start) + i, deterministic, dt, radii, want,
+                           goal_tolerance)
+            n_rec += res.trajectory is not None
+            out.append(res)
+        return out
+    finally:
+        env.close()
+
+
+def _pedestrian_states(info) -> tuple[np.ndarray, np.ndarray]:
+    """True positions ``(K, 2)`` and velocities ``(K, 2)`` of the pedestrians of a step's
+    ``info``: the rows ``(x, y, heading, speed)`` of ``info["pedestrians"]["true"]`` (or of
+    ``info["pedestrians"]`` itself) when an env reports a crowd, else the single
+    ``info["pedestrian"]["true"]``."""
+    peds = info.get("pedestrians")
+    if peds is None:
+        rows = [info["pedestrian"]["true"]]
+    else:
+        rows = peds["true"] if isinstance(peds, dict) else peds
+    a = np.asarray(rows, dtype=float)
+    a = a.reshape(-1, a.shape[-1])
+    vel = a[:, 3:4] * np.stack([np.cos(a[:, 2]), np.sin(a[:, 2])], axis=1)
+    return a[:, :2], vel
+
+
+def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want,
+             goal_tolerance: float = 0.0):
+    obs, info = env.reset(seed=seed)
+    spec = info.get("scenario")
+    record = want(spec)
+    # per-step arrays of every episode, for agents.metrics
+    poses = [tuple(info["robot"])]
+    ped_pos, ped_vel = _pedestrian_states(info)
+    peds, peds_v, costs = [ped_pos], [ped_vel], []
+    state = None
+    episode_start = np.ones((1,), dtype=bool)
+    x, y = info["robot"][0], info["robot"][1]
+    path = 0.0
+    steps = discomfort_steps = shield_steps = 0
+    cost = 0.0
+    collision = success = truncated = False
+    traj = _Recorder(info, spec, radii) if record else None
+    while True:
+        action, state = policy.predict(obs, state=state, episode_start=episode_start,
+                                       deterministic=deterministic)
+        episode_start = np.zeros((1,), dtype=bool)
+        obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(2))
+        steps += 1
+        cost += float(info["cost"])
+        poses.append(tuple(info["robot"]))
+        ped_pos, ped_vel = _pedestrian_states(info)
+        peds.append(ped_pos)
+        peds_v.append(ped_vel)
+        costs.append(float(info["cost"]))
+        discomfort_steps += int(info["costs"]["discomfort"] > 0.0)
+        sh = info.get("shield")
+        shield_steps += int(bool(sh and sh.get("active")))
+        nx, ny = info["robot"][0], info["robot"][1]
+        path += math.hypot(nx - x, ny - y)
+        x, y = nx, ny
+        if traj is not None:
+            traj.add(info, steps * dt)
+        collision = collision or bool(info["collision"])
+        success = bool(info["is_success"]) and not collision
+        if terminated or truncated:
+            break
+    timeout = not (success or collision)
+    goal = getattr(spec, "robot_goal", None)
+    nav = nav_metrics.episode_metrics(
+        np.asarray(poses)[:, :4], np.asarray(peds), costs, dt, radii[0], radii[1],
+        goal if goal is not None else poses[0][:2], goal_tolerance, success, collision,
+        ped_velocities=np.asarray(peds_v))
+    return EpisodeResult(
+        seed=seed, success=success, collision=collision, timeout=timeout, steps=steps,
+        time_to_goal=steps * dt if success else None,
+        min_separation=float(info["min_separation"]),
+        discomfort_steps=discomfort_steps, discomfort=discomfort_steps > 0,
+        cost=cost, mean_cost=cost / steps, path_length=path, shield_steps=shield_steps,
+        trajectory=traj.finish() if traj is not None else None,
+        conflict=bool(spec.conflict) if hasattr(spec, "conflict") else None,
+        metrics=nav,
+    )
+
+
+class _Recorder:
+    """Collects the per-step arrays of :attr:`EpisodeResult.trajectory`."""
+
+    def __init__(self, info, spec, radii):
+        self.rows: dict[str, list] = {k: [] for k in (
+            "t", "robot", "pedestrian", "ped_estimate", "crossing_mean", "crossing_cov",
+            "crossing_valid", "cost", "shield_active")}
+        self.static = {
+            "robot_goal": tuple(getattr(spec, "robot_goal", (math.nan, math.nan))),
+            "ped_goal": tuple(getattr(spec, "ped_goal", (math.nan, math.nan))),
+            "robot_radius": radii[0], "ped_radius": radii[1],
+        }
+        self.add(info, 0.0)
+
+    def add(self, info, t):
+        r = self.rows
+        cr = info["crossing"]
+        r["t"].append(t)
+        r["robot"].append(tuple(info["robot"]))
+        r["pedestrian"].append(tuple(info["pedestrian"]["true"]))
+        r["ped_estimate"].append(tuple(info["pedestrian"]["estimate"]))
+        r["crossing_mean"].append(tuple(cr["mean"]))
+        r["crossing_cov"].append(np.asarray(cr["cov"], dtype=float))
+        r["crossing_valid"].append(bool(cr["valid"]))
+        r["cost"].append(float(info["cost"]))
+        sh = info.get("shield")
+        r["shield_active"].append(bool(sh and sh.get("active")))
+
+    def finish(self) -> dict:
+        out = {k: np.asarray(v) for k, v in self.rows.items()}
+        out.update({k: np.asarray(v) if isinstance(v, tuple) else v
+                    for k, v in self.static.items()})
+        return out
