@@ -156,6 +156,11 @@ class Baseline:
         if obs.ndim not in (1, 2):
             raise ValueError(f"{self.name}: observation must have shape (n_obs,) or "
                              f"(n_envs, n_obs); got shape {obs.shape}")
+        if obs.shape[-1] not in OBSERVATION_SIZES.values():
+            raise ValueError(
+                f"{self.name} reads HRCrossing-v0 observations (9, 16 or 20 entries); got "
+                f"{obs.shape[-1]} entries (for HRCrowd-v0 wrap the env in "
+                "hrnav_env.envs.crowd.RiskiestPedestrianView)")
         if obs.shape[-1] < self.n_obs_required:
             raise ValueError(
                 f"{self.name} needs the {self.required_obs!r} observation (>= "

@@ -251,3 +251,40 @@ def test_rgb_array_draws_every_pedestrian():
         sx, sy = r._s(ped["x"] + 0.5 * ped["radius"] * np.cos(back),
                       ped["y"] + 0.5 * ped["radius"] * np.sin(back))
         assert np.abs(img[round(sy), round(sx)] - np.array(VERMILLION)).sum() < 40
+
+
+@pytest.mark.parametrize("kw", [{}, {"crossing_covariance": False}, {"observe_crossing": False}],
+                         ids=["full", "mean_only", "naive"])
+def test_riskiest_pedestrian_view_is_hrcrossings_observation(kw):
+    """At K = 1 the view of the crowd observation is HRCrossing-v0's observation."""
+    from hrnav_env.envs.crowd import riskiest_pedestrian_columns
+
+    cols = riskiest_pedestrian_columns(*(kw.get(k, True) for k in
+                                         ("observe_crossing", "crossing_covariance")))
+    crowd = HRCrowdVectorEnv(3, n_peds=1, scenario="crossing", **kw)
+    cross = HRCrossingVectorEnv(3, **kw)
+    oc, _ = crowd.reset(seed=9)
+    ox, _ = cross.reset(seed=9)
+    assert len(cols) == cross.single_observation_space.shape[0]
+    for _ in range(60):
+        np.testing.assert_allclose(oc[:, cols], ox, atol=1e-6)
+        a = _go(ox, cross)
+        oc, *_ = crowd.step(a)
+        ox, *_ = cross.step(a)
+
+
+def test_baselines_refuse_a_crowd_observation_and_run_through_the_view():
+    from agents.baselines import TTCYield
+    from agents.evaluation import run_episodes
+    from hrnav_env.envs.crowd import RiskiestPedestrianView
+
+    env = gym.make("HRCrowd-v0")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="RiskiestPedestrianView"):
+        TTCYield().predict(obs)
+    view = RiskiestPedestrianView(env)
+    o, _ = view.reset(seed=0)
+    assert view.observation_space.contains(o) and o.shape == (20,)
+    assert o[19] == pytest.approx(obs[5])  # the crowd's cost in the risk entry
+    res = run_episodes(TTCYield(), n_episodes=2, env_id="HRCrowd-v0", seed_start=5)
+    assert len(res) == 2 and all(r.steps > 0 for r in res)

@@ -180,7 +180,8 @@ def markdown(results: dict) -> str:
         if "mean_only - risk_aware" in pairs:
             c = pairs["mean_only - risk_aware"]["metrics"]
             md += ["", "**Mean-only vs covariance-aware** (`mean_only` = `risk_aware` without "
-                   "observation entries 16-19: crossing stds, correlation and risk). "
+                   "the crossing-uncertainty observation entries: crossing stds, correlation "
+                   "and risk). "
                    f"Collision rate difference {_diff(c['collision_rate']['mean_diff'], 100)} "
                    f"points (p {_p(c['collision_rate']['p_value'])}), time to goal "
                    f"{_diff(c['time_to_goal']['mean_diff'], 1)} s (p "

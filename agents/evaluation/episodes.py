@@ -68,15 +68,21 @@ class EpisodeResult:
 
 
 def make_env(env_kwargs: dict | None = None, shield: float | None = None,
-             env_id: str = DEFAULT_ENV_ID):
+             env_id: str = DEFAULT_ENV_ID, one_pedestrian: bool = False):
     """``gym.make(env_id, **env_kwargs)`` (default ``HRCrossing-v0``), wrapped in
-    ``SafetyShield(threshold=shield)`` unless ``shield`` is None."""
+    ``SafetyShield(threshold=shield)`` unless ``shield`` is None. ``one_pedestrian``: a
+    crowd env (HRCrowd-v0) is seen through
+    :class:`hrnav_env.envs.crowd.RiskiestPedestrianView` (HRCrossing-v0's layout, for the
+    rule-based baselines)."""
     import gymnasium as gym
 
-    import hrnav_env  # noqa: F401  (registers HRCrossing-v0)
+    import hrnav_env  # noqa: F401  (registers the envs)
+    from hrnav_env.envs.crowd import HRCrowdEnv, RiskiestPedestrianView
     from hrnav_env.safety import SafetyShield
 
     env = gym.make(env_id, **dict(env_kwargs or {}))
+    if one_pedestrian and isinstance(env.unwrapped, HRCrowdEnv):
+        env = RiskiestPedestrianView(env)
     if shield is not None:
         env = SafetyShield(env, threshold=shield)
     return env
@@ -151,7 +157,11 @@ def run_episodes(
     if trajectories_from not in ("conflict", "first"):
         raise ValueError("trajectories_from must be 'conflict' or 'first'; got "
                          f"{trajectories_from!r}")
-    env = make_env(env_kwargs, shield, env_id)
+    from ..baselines import Baseline
+
+    # the rule-based baselines read one pedestrian's entries: a crowd is shown to them as
+    # its riskiest pedestrian; learned policies see the env's own observation
+    env = make_env(env_kwargs, shield, env_id, one_pedestrian=isinstance(policy, Baseline))
     try:
         check_policy_obs(policy, env)
         if not deterministic and hasattr(policy, "set_random_seed"):

@@ -209,6 +209,34 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         return masked_info(info, mask)
 
 
+def riskiest_pedestrian_columns(observe_crossing: bool, crossing_covariance: bool) -> list[int]:
+    """Indices of an HRCrowd-v0 observation that form HRCrossing-v0's observation (same
+    options) of the riskiest pedestrian (slot 0), its ``risk`` entry being the crowd's
+    combined cost: robot block 0-4, then slot 0's pedestrian and crossing entries."""
+    head = 6 if observe_crossing and crossing_covariance else 5
+    n_slot = len(crowd_observation_names(1, observe_crossing, crossing_covariance)) - head
+    cols = list(range(5)) + list(range(head + 1, head + n_slot))  # slot 0 without its mask
+    if observe_crossing and crossing_covariance:
+        cols[-1] = 5  # the crowd's cost in HRCrossing-v0's risk entry
+    return cols
+
+
+class RiskiestPedestrianView(gym.ObservationWrapper):
+    """HRCrowd-v0 seen as HRCrossing-v0: the observation of the riskiest pedestrian only
+    (:func:`riskiest_pedestrian_columns`), so that policies written for one pedestrian --
+    the rule-based baselines of ``agents`` -- read every entry with its documented meaning.
+    The env's cost, info and dynamics are untouched."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        oc = env.unwrapped.config.observation
+        self._cols = riskiest_pedestrian_columns(oc.observe_crossing, oc.crossing_covariance)
+        self.observation_space = spaces.Box(-1.0, 1.0, (len(self._cols),), dtype=np.float32)
+
+    def observation(self, observation):
+        return np.asarray(observation)[..., self._cols]
+
+
 def _row(info: dict, i: int = 0) -> dict:
     """Env ``i``'s entries of a vector info (masks dropped): 0-d values as Python scalars."""
     out = {}
