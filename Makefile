@@ -6,9 +6,12 @@
 #   make paper  - regenerate the paper's Tables 1-3 and Figures 8-14 into docs/paper
 #                 (report.md beside the paper's numbers; about a minute)
 #   make calibration - the calibration study of the risk cost into docs/calibration
-#                 (300 held-out episodes per condition; 4-8 minutes on 2 cores)
+#                 (300 held-out episodes per condition; 4-8 minutes on 2 cores) and of
+#                 HRCrowd-v0's combined cost into docs/calibration/crowd (~2 minutes)
 #   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
+#   make benchmark - the seeds x variants x envs benchmark into runs/benchmark (defaults:
+#                 5 seeds, 1M PPO steps per model; resumable; ARGS="--budget 0.5" etc.)
 # The CPU build of torch is installed before anything else so that the `train`
 # extra never resolves a multi-GB CUDA wheel. Override TORCH_SPEC / PIP_TORCH_ARGS
 # on machines where another CPU wheel (or a CPU package index) is wanted.
@@ -19,7 +22,7 @@ PIP_TORCH_ARGS ?=
 BIN         := $(VENV)/bin
 STAMP       := $(VENV)/.hrnav-installed
 
-.PHONY: run demo paper calibration eval test lint bench clean
+.PHONY: run demo paper calibration eval test lint bench benchmark clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +43,8 @@ paper: $(STAMP)
 
 calibration: $(STAMP)
 	$(BIN)/python -m hrnav_env.calibration --episodes 300 --out docs/calibration --json --fit
+	$(BIN)/python -m hrnav_env.calibration.crowd --episodes 300 \
+		--scenarios circle_crossing,square_crossing,random --out docs/calibration/crowd
 
 eval: $(STAMP)
 	$(BIN)/python -m agents.evaluate --models agents/pretrained --episodes 500 --out runs/eval
@@ -51,6 +56,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+benchmark: $(STAMP)
+	$(BIN)/python -m agents.benchmark --out runs/benchmark --workers 2 $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
