@@ -10,12 +10,20 @@ Statistical Linearization versus Sigma-Point Transformation", Sensors 24 (2024) 
 * :mod:`.inverse` -- allowed input noise for a wanted output noise (eq 27-28, 59);
 * :mod:`.kalman` -- sigma-point Kalman filter and agent tracker (eq 43-48);
 * :mod:`.monte_carlo` -- sampled reference ("measured" in Section 6);
-* :mod:`.estimate` -- :func:`estimate_crossing`, the entry point the rest uses.
+* :mod:`.registry` -- one record per method: parameters, scalar and batch kernels;
+* :mod:`.estimate` -- :func:`estimate_crossing`, the entry point the rest uses, and
+  :func:`crossing_estimator`, the environments' per-step estimator built from the registry.
 
 This package must not import gymnasium, pymunk or pygame (a test enforces it).
 """
 
-from .estimate import METHODS, CrossingEstimate, estimate_crossing
+from .estimate import (
+    METHODS,
+    CrossingEstimate,
+    CrossingEstimator,
+    crossing_estimator,
+    estimate_crossing,
+)
 from .geometry import INPUT_NAMES, Crossing, a_rh_matrix, crossing_jacobian, crossing_point
 from .linearization import linearize, std_and_rho
 from .sigma_points import sigma_points, sigma_weights, unscented_transform
@@ -25,7 +33,9 @@ __all__ = [
     "METHODS",
     "Crossing",
     "CrossingEstimate",
+    "CrossingEstimator",
     "a_rh_matrix",
+    "crossing_estimator",
     "crossing_jacobian",
     "crossing_point",
     "estimate_crossing",

@@ -14,6 +14,12 @@ mean and covariance of the crossing point, choosing the method by name:
 
 A single problem (``mean`` of shape (6,)) with the linearization or sigma-point method
 takes a pure-Python fast path (:mod:`hrnav_env.core.fastpath`); batches are vectorised.
+Which kernel serves which method is recorded once, in :mod:`hrnav_env.core.registry`.
+
+The environments estimate one crossing per pedestrian and step from their own tracker
+and odometry; they ask :func:`crossing_estimator` once for a :class:`CrossingEstimator`,
+whose ``scalar`` and ``batch`` take the environments' block-structured input covariance
+and skip the general validation (the parameters are checked when it is built).
 """
 
 from __future__ import annotations
@@ -28,37 +34,34 @@ from ._checks import (
     MAX_POSITION,
     as_covariance,
     as_vector,
-    check_choice,
     check_crossing_limits,
     check_crossing_scale,
 )
 from .geometry import PARALLEL_TOL, _check_tol, _crossing_unchecked
 from .linearization import std_and_rho
-from .sigma_points import (
-    DEFAULT_ALPHA,
-    DEFAULT_BETA,
-    DEFAULT_KAPPA,
-    point_weights,
-    unscented_transform,
+from .registry import (
+    ALL_INPUTS,
+    METHOD_PARAMS,
+    METHODS,
+    MethodSpec,
+    SigmaWeights,
+    check_method_params,
+    check_param_names,
+    method_spec,
+    sigma_point_params,
 )
+from .sigma_points import unscented_transform
 
-METHODS = (
-    "linearization",
-    "sigma_point",
-    "fuzzy_linearization",
-    "fuzzy_sigma_point",
-    "monte_carlo",
-)
-
-_SIGMA = {"kind", "alpha", "beta", "kappa"}
-_FUZZY = {"sector_deg", "membership"}
-METHOD_PARAMS = {
-    "linearization": {"parallel_tol"},
-    "sigma_point": {"parallel_tol"} | _SIGMA,
-    "fuzzy_linearization": {"parallel_tol"} | _FUZZY,
-    "fuzzy_sigma_point": {"parallel_tol"} | _FUZZY | _SIGMA,
-    "monte_carlo": {"parallel_tol", "n_samples", "seed", "robust"},
-}
+__all__ = [
+    "METHODS",
+    "METHOD_PARAMS",
+    "CrossingEstimate",
+    "CrossingEstimator",
+    "crossing_estimator",
+    "estimate_blocks_batch",
+    "estimate_crossing",
+    "result_from_scalar",
+]
 
 
 @dataclass(slots=True)
@@ -101,15 +104,6 @@ class CrossingEstimate:
         return self.s_robot / np.asarray(v_robot), self.s_human / np.asarray(v_human)
 
 
-def _check_params(method: str, params: dict) -> None:
-    unknown = set(params) - METHOD_PARAMS[method]
-    if unknown:
-        raise ValueError(
-            f"unknown parameter(s) {sorted(unknown)} for method {method!r}; "
-            f"allowed: {sorted(METHOD_PARAMS[method])}"
-        )
-
-
 def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> CrossingEstimate:
     """Mean and covariance of the crossing point for noisy headings and positions.
 
@@ -134,20 +128,19 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     -------
     CrossingEstimate
     """
-    # a str test first: a list would make the dict lookup raise "unhashable"
-    if not isinstance(method, str) or method not in METHOD_PARAMS:
-        check_choice(method, "method", METHODS)
+    spec = method_spec(method)
     if params:
-        _check_params(method, params)
+        check_param_names(method, params)
         tol = _check_tol(params.get("parallel_tol", PARALLEL_TOL))
     else:
         tol = PARALLEL_TOL
-    if method in ("linearization", "sigma_point"):
+    if spec.batch is not None:  # the methods with kernels: linearization, sigma points
         m_arr = np.asarray(mean, dtype=np.float64)
         c_arr = np.asarray(cov, dtype=np.float64)
+        weights = SigmaWeights(sigma_point_params(params)) if spec.sigma else None
         if m_arr.shape == (6,) and c_arr.shape == (6, 6):
-            return _estimate_scalar(m_arr, c_arr, method, params, tol)
-        return _estimate_batched(m_arr, c_arr, method, params, tol)
+            return _estimate_scalar(m_arr, c_arr, spec, weights, tol)
+        return _estimate_batched(m_arr, c_arr, spec, weights, tol)
     mean = as_vector(mean, "mean", 6)
     cov, chol = as_covariance(cov, "cov", 6, mean.shape[:-1])
     check_crossing_scale(mean, cov)
@@ -169,7 +162,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
             out_mean, out_cov = unscented_transform(
                 model._point, mean, cov,
                 _validated=(mean, cov, np.broadcast_to(chol, cov.shape)),
-                **_sigma_params(params),
+                **sigma_point_params(params),
             )
     else:
         from .monte_carlo import monte_carlo_crossing
@@ -190,7 +183,7 @@ def estimate_crossing(mean, cov, method: str = "sigma_point", **params) -> Cross
     )
 
 
-def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
+def _estimate_batched(mean, cov, spec: MethodSpec, weights, tol) -> CrossingEstimate:
     """Linearization or sigma points for a batch, structure of arrays (:mod:`.batched`)."""
     mean = np.asarray(mean, dtype=np.float64)
     cov = np.asarray(cov, dtype=np.float64)
@@ -206,11 +199,9 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
     n = math.prod(shape)
     m2 = np.broadcast_to(mean, (*shape, 6)).reshape(n, 6)
     c2 = np.broadcast_to(cov, (*shape, 6, 6)).reshape(n, 6, 6)
-    if method == "sigma_point":
-        sp = _sigma_params(params)
     if n == 0:  # an empty batch has no problems to validate or group
-        if method == "sigma_point":
-            point_weights(0, **sp)  # the parameters are still checked (as for n = 1)
+        if weights is not None:
+            weights[0]  # the parameters are still checked (as for n = 1)
         groups = ()
     else:
         m, s, mask, scale = batched.validate(m2, c2)
@@ -224,11 +215,7 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
             sg = {key: v[index] for key, v in s.items()}
             scg = scale[index]
         chol = batched.cholesky(sg, active, scg)  # also the PSD check
-        if method == "linearization":
-            res = batched.linearize(mg, sg, active, tol)
-        else:
-            c, w, wc_sum = point_weights(len(active), **sp)
-            res = batched.sigma_point(mg, chol, active, c, wc_sum, w, tol)
+        res = spec.batch(mg, sg, chol, active, tol, weights)
         for dst, src in zip(out, res, strict=True):
             if index is None:
                 dst[...] = src
@@ -241,7 +228,7 @@ def _estimate_batched(mean, cov, method, params, tol) -> CrossingEstimate:
     return CrossingEstimate(
         mean=out_mean, cov=out_cov, std=std, rho=rho, valid=valid.reshape(shape),
         s_robot=s_r.reshape(shape), s_human=s_h.reshape(shape),
-        sin_angle=s_ang.reshape(shape), method=method,
+        sin_angle=s_ang.reshape(shape), method=spec.name,
     )
 
 
@@ -258,29 +245,112 @@ def estimate_blocks_batch(mean: np.ndarray, cov: np.ndarray, method: str,
     arrays ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``, equal to
     :func:`estimate_crossing` on the same batch to rounding.
     """
+    spec = method_spec(method)
+    if spec.batch is None:
+        return None
     blocks = batched.block_entries(cov)
     if blocks is None:
         return None
     s, L = blocks
     tol = float(params.get("parallel_tol", PARALLEL_TOL))
-    m = [mean[:, i] for i in range(6)]
-    active = [0, 1, 2, 3, 4, 5]
-    if method == "linearization":
-        return batched.linearize(m, s, active, tol)
-    c, w, wc_sum = point_weights(6, **_sigma_params(params))
-    return batched.sigma_point(m, L, active, c, wc_sum, w, tol)
+    weights = SigmaWeights(sigma_point_params(params)) if spec.sigma else None
+    return spec.batch([mean[:, i] for i in range(6)], s, L, ALL_INPUTS, tol, weights)
 
 
-def _sigma_params(params: dict) -> dict:
-    return {
-        "kind": params.get("kind", "merwe"),
-        "alpha": params.get("alpha", DEFAULT_ALPHA),
-        "beta": params.get("beta", DEFAULT_BETA),
-        "kappa": params.get("kappa", DEFAULT_KAPPA),
-    }
+class CrossingEstimator:
+    """One method with checked parameters, for the environments' per-step estimates.
+
+    Built by :func:`crossing_estimator`. Both calls return the 9-tuple
+    ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``:
+
+    * ``scalar(m, hv, pv, ph, trig=None)`` -- one problem in plain floats: the six input
+      means ``m`` (paper order), robot odometry variances ``hv`` (heading) and ``pv``
+      (position, x and y alike) and the pedestrian's 3x3 ``(phi_H, x_H, y_H)`` covariance
+      ``ph``, i.e. the input covariance :func:`~hrnav_env.core.fastpath.block_cov`;
+      ``trig`` the mean headings' cosines and sines
+      (:func:`~hrnav_env.core.fastpath.heading_trig`) when the caller has them. Floats.
+    * ``batch(mean, cov)`` -- ``M`` problems, ``mean (M, 6)`` and ``cov (M, 6, 6)``.
+      Arrays of shape (M,).
+
+    Linearization (eq 13-24, 29-33) and sigma points (eq 37-42) use the registry's
+    kernels (:mod:`hrnav_env.core.registry`); the fuzzy methods (eq 25-26, 54-57) and
+    Monte Carlo have none and call :func:`estimate_crossing`, one problem at a time, so
+    that a batch gives each problem's single-call numbers. The inputs come from the
+    environment's own tracker and odometry (finite, within the crossing limits), so they
+    are not validated again; :func:`estimate_crossing` is the checked entry point.
+    """
+
+    __slots__ = ("batch", "method", "params", "scalar", "spec", "tol", "weights")
+
+    def __init__(self, method: str, params: dict):
+        self.tol = check_method_params(method, params)
+        self.spec = spec = method_spec(method)
+        self.method = method
+        self.params = dict(params)
+        self.weights = weights = None
+        if spec.sigma:
+            # every size the env's covariance can have (0 to 6 uncertain inputs), up front
+            weights = self.weights = SigmaWeights(sigma_point_params(self.params))
+            for n in range(7):
+                weights[n]
+        tol = self.tol
+        kernel = spec.scalar_blocks
+        if kernel is not None:
+            def scalar(m, hv, pv, ph, trig=None):
+                return kernel(m, hv, pv, ph, tol, weights, trig)
+        else:
+            def scalar(m, hv, pv, ph, trig=None):
+                return self._scalar_whole(m, hv, pv, ph)
+        self.scalar = scalar
+        self.batch = self._batch_kernel if spec.batch is not None else self._batch_whole
+
+    def __repr__(self) -> str:
+        return f"CrossingEstimator({self.method!r}, {self.params!r})"
+
+    def __reduce__(self):
+        # ``scalar`` is a closure, which pickle cannot store: rebuild from the method
+        return CrossingEstimator, (self.method, self.params)
+
+    def _scalar_whole(self, m, hv, pv, ph) -> tuple:
+        est = estimate_crossing(np.array(m), np.array(fastpath.block_cov(hv, pv, ph)),
+                                self.method, **self.params)
+        return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
+                float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),
+                float(est.s_human), float(est.sin_angle), bool(est.valid))
+
+    def _batch_kernel(self, mean: np.ndarray, cov: np.ndarray) -> tuple:
+        # the environments' block structure: the factor written out directly
+        res = estimate_blocks_batch(mean, cov, self.method, self.params)
+        if res is not None:
+            return res
+        return _tuple_of_arrays([estimate_crossing(mean, cov, self.method, **self.params)])
+
+    def _batch_whole(self, mean: np.ndarray, cov: np.ndarray) -> tuple:
+        return _tuple_of_arrays([estimate_crossing(mean[j], cov[j], self.method, **self.params)
+                                 for j in range(len(mean))])
 
 
-def _estimate_scalar(m_arr, c_arr, method, params, tol) -> CrossingEstimate:
+def _tuple_of_arrays(ests: list) -> tuple:
+    """The 9-tuple of (M,) arrays from estimates of one problem each, or of one batch."""
+    mean = np.array([e.mean for e in ests]).reshape(-1, 2)
+    cov = np.array([e.cov for e in ests]).reshape(-1, 2, 2)
+    s_r, s_h, s_ang, valid = (np.array([getattr(e, a) for e in ests]).reshape(-1)
+                              for a in ("s_robot", "s_human", "sin_angle", "valid"))
+    return (mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1], s_r, s_h, s_ang,
+            valid.astype(bool))
+
+
+def crossing_estimator(method: str = "sigma_point", **params) -> CrossingEstimator:
+    """The :class:`CrossingEstimator` of ``method`` (one of :data:`METHODS`) with the
+    method's ``params`` (names as in :func:`estimate_crossing`).
+
+    Names and values are checked here, once: ``ValueError`` names the method or the
+    parameter and what it allows.
+    """
+    return CrossingEstimator(method, params)
+
+
+def _estimate_scalar(m_arr, c_arr, spec: MethodSpec, weights, tol) -> CrossingEstimate:
     m = m_arr.tolist()
     if not math.isfinite(sum(m)) and not all(map(math.isfinite, m)):
         raise ValueError("mean must be finite; got NaN or inf entries")
@@ -288,12 +358,7 @@ def _estimate_scalar(m_arr, c_arr, method, params, tol) -> CrossingEstimate:
     if pos > MAX_POSITION:
         check_crossing_limits(pos_max=pos)
     C, L, active = fastpath.check_cov_scalar(c_arr.tolist())
-    if method == "linearization":
-        res = fastpath.linearize_scalar(m, C, active, tol)
-    else:
-        c, w, wc_sum = point_weights(len(active), **_sigma_params(params))
-        res = fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, tol)
-    return result_from_scalar(res, method)
+    return result_from_scalar(spec.scalar(m, C, L, active, tol, weights), spec.name)
 
 
 def result_from_scalar(res: tuple, method: str) -> CrossingEstimate:

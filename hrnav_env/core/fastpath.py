@@ -75,10 +75,10 @@ def check_cov_scalar(cov_rows: list, rtol: float = SYM_RTOL):
                 lo, hi = min(C[i]), max(C[i])
                 if hi > tol or lo < -tol:
                     raise ValueError("cov must be positive semi-definite")
-    return C, _cholesky_active(C, active, scale), active
+    return C, cholesky_active(C, active, scale), active
 
 
-def _cholesky_active(C, active, scale, rtol=PSD_RTOL):
+def cholesky_active(C, active, scale, rtol=PSD_RTOL):
     """Semi-definite Cholesky of the active sub-block; rows/cols indexed like ``active``.
 
     A pivot below ``-sqrt(rtol) * scale``, or a zero pivot whose column below is not zero,
@@ -112,6 +112,58 @@ def _cholesky_active(C, active, scale, rtol=PSD_RTOL):
             else:
                 Li[jj] = v * inv
     return L
+
+
+_cholesky_active = cholesky_active  # the name earlier code and tests use
+
+
+def block_cov(hv: float, pv: float, ph) -> list[list[float]]:
+    """The environments' 6x6 input covariance as row lists, order (phi_R, phi_H, x_R, y_R,
+    x_H, y_H): independent robot odometry (heading variance ``hv``, the same position
+    variance ``pv`` for x and y, no correlations) and the pedestrian's 3x3 block ``ph``
+    (nested sequence over (phi_H, x_H, y_H)) at indices (1, 4, 5)."""
+    return [
+        [hv, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, ph[0][0], 0.0, 0.0, ph[0][1], ph[0][2]],
+        [0.0, 0.0, pv, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, pv, 0.0, 0.0],
+        [0.0, ph[1][0], 0.0, 0.0, ph[1][1], ph[1][2]],
+        [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
+    ]
+
+
+def block_cholesky(hv: float, pv: float, ph):
+    """Lower Cholesky factor of :func:`block_cov` over all six inputs, or None.
+
+    The two blocks are independent, so the factor has no fill-in across them and is
+    written out directly. Returns None (use :func:`cholesky_active`) unless every pivot
+    is clearly positive (``1e-12`` relative, the rule of
+    :func:`hrnav_env.core.batched.block_entries`).
+    """
+    ph00, ph10, ph11 = ph[0][0], ph[1][0], ph[1][1]
+    ph20, ph21, ph22 = ph[2][0], ph[2][1], ph[2][2]
+    if hv <= 0.0 or ph00 <= 0.0 or pv <= 0.0:
+        return None
+    l11 = math.sqrt(ph00)
+    l41 = ph10 / l11
+    l51 = ph20 / l11
+    a = ph11 - l41 * l41
+    if a <= 1e-12 * ph11:
+        return None
+    l44 = math.sqrt(a)
+    l54 = (ph21 - l51 * l41) / l44
+    b = ph22 - l51 * l51 - l54 * l54
+    if b <= 1e-12 * ph22:
+        return None
+    r = math.sqrt(pv)
+    return [
+        [math.sqrt(hv), 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, l11, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, r, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, r, 0.0, 0.0],
+        [0.0, l41, 0.0, 0.0, l44, 0.0],
+        [0.0, l51, 0.0, 0.0, l54, math.sqrt(b)],
+    ]
 
 
 def rotated_pair(c, s, cd, sd):
@@ -157,9 +209,9 @@ def _jacobian(trig, m, tol):
 def linearize_blocks(m, hv: float, pv: float, ph, tol: float = PARALLEL_TOL, trig=None):
     """:func:`linearize_scalar` for the environments' block-structured covariance.
 
-    The covariance is that of :meth:`hrnav_env.envs.HRCrossingEnv._sense`: independent
-    robot variances ``hv`` (phi_R) and ``pv`` (x_R and y_R) and the pedestrian's 3x3
-    block ``ph`` (nested sequence) at (phi_H, x_H, y_H) = (1, 4, 5). ``J C J^T`` is then
+    The covariance is :func:`block_cov` of ``hv``, ``pv`` and ``ph``: independent robot
+    variances ``hv`` (phi_R) and ``pv`` (x_R and y_R) and the pedestrian's 3x3 block
+    ``ph`` (nested sequence) at (phi_H, x_H, y_H) = (1, 4, 5). ``J C J^T`` is then
     summed over the two blocks only (the same terms as the full 6x6 sum, re-associated).
     ``trig`` as from :func:`heading_trig` (computed when None).
     """

@@ -1,8 +1,9 @@
 """``HRCrossing-v0``: a robot crossing a noisy-heading pedestrian's path, with a risk cost.
 
 Layers used: the world (:mod:`hrnav_env.world`: pymunk bodies, robot kinematics,
-pedestrian behaviour, sensors), the core (:func:`hrnav_env.core.estimate_crossing` and the
-sigma-point Kalman tracker) and the risk model (:mod:`hrnav_env.safety.risk`).
+pedestrian behaviour, sensors), the core (the configured method's estimator from
+:func:`hrnav_env.core.crossing_estimator` and the sigma-point Kalman tracker), the risk
+model (:mod:`hrnav_env.safety.risk`) and the reward terms (:mod:`hrnav_env.envs.reward`).
 """
 
 from __future__ import annotations
@@ -17,9 +18,8 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from .._validate import check_action, show
-from ..core import fastpath
-from ..core.estimate import _sigma_params, estimate_crossing
-from ..core.sigma_points import point_weights
+from ..core import crossing_estimator
+from ..core.fastpath import block_cholesky, block_cov, heading_trig
 from ..perception.arrival import grown_heading_variances, time_to_crossing
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival
@@ -100,14 +100,8 @@ class HRCrossingEnv(gym.Env):
 
         est = cfg.estimator
         self._method = est.uncertainty
-        self._method_params = dict(est.method_params)
-        # EstimatorConfig has checked parallel_tol
-        self._tol = float(self._method_params.get("parallel_tol", fastpath.PARALLEL_TOL))
-        if self._method == "sigma_point":
-            sp = _sigma_params(self._method_params)
-            self._sigma_weights = {k: point_weights(k, **sp) for k in range(1, 7)}
-        else:
-            self._sigma_weights = None
+        # the core's registry picks the kernel for this method once (its scalar path)
+        self._estimator = crossing_estimator(est.uncertainty, **est.method_params)
         self._tracker = tracker_from_config(cfg)
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
@@ -218,9 +212,11 @@ class HRCrossingEnv(gym.Env):
     def _sense(self) -> None:
         """Robot odometry, tracked pedestrian, crossing estimate and risk for this step.
 
-        The input covariance is grown to the pedestrian's time to the crossing
-        (:mod:`hrnav_env.perception.arrival`) before the chosen method turns it into the
-        crossing covariance; the risk (:func:`hrnav_env.safety.risk.arrival_risk`) is that
+        The input covariance (:func:`hrnav_env.core.fastpath.block_cov` of the odometry
+        variances and the pedestrian block) is grown to the pedestrian's time to the
+        crossing (:mod:`hrnav_env.perception.arrival`) before the chosen method's scalar
+        kernel (:class:`hrnav_env.core.CrossingEstimator`) turns it into the crossing
+        covariance; the risk (:func:`hrnav_env.safety.risk.arrival_risk`) is that
         of the robot holding its current command.
         """
         w = self.world
@@ -248,7 +244,7 @@ class HRCrossingEnv(gym.Env):
         # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
         m = (phr, phh, xr, yr, xh, yh)
         # the mean headings' cosines and sines, once for the look-ahead and the estimate
-        trig = fastpath.heading_trig(m)
+        trig = heading_trig(m)
         t_look = 0.0
         if risk_cfg.grow_to_arrival:
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
@@ -259,7 +255,7 @@ class HRCrossingEnv(gym.Env):
                                               self._walk[1], risk_cfg.robot_heading_rate)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
-        res = CrossingState._make(self._estimate(m, hv, pv, ph, trig))
+        res = CrossingState._make(self._estimator.scalar(m, hv, pv, ph, trig))
         walking = vh >= self._min_ped_speed
         self._crossing = res._replace(valid=res.valid and walking)
         self._conflict = self._risk_terms(self._v_cmd)
@@ -269,33 +265,6 @@ class HRCrossingEnv(gym.Env):
         else:
             t_r = robot_arrival(res.s_robot, vr, self._v_cmd, self._accel, v_min)[0]
             self._t_cross = (t_r, res.s_human / vh_f)
-
-    def _estimate(self, m, hv, pv, ph, trig):
-        """The crossing estimate of the inputs ``m`` with the block-structured covariance
-        of odometry variances ``hv``, ``pv`` and the pedestrian block ``ph`` (see
-        :func:`_input_cov`); ``trig`` the mean headings' cosines and sines."""
-        method = self._method
-        if method == "linearization":
-            return fastpath.linearize_blocks(m, hv, pv, ph, self._tol, trig)
-        if method == "sigma_point":
-            L = _block_cholesky(hv, pv, ph)
-            if L is not None:
-                c, w, wc_sum = self._sigma_weights[6]
-                return fastpath.sigma_point_scalar(m, L, _ALL6, c, wc_sum, w, self._tol,
-                                                   trig)
-            C = _input_cov(hv, pv, ph)
-            active = [i for i in range(6) if C[i][i] > 0.0]
-            if not active:
-                return fastpath.linearize_scalar(m, C, active, self._tol, trig)
-            scale = max(C[i][i] for i in active)
-            L = fastpath._cholesky_active(C, active, scale)
-            c, w, wc_sum = self._sigma_weights[len(active)]
-            return fastpath.sigma_point_scalar(m, L, active, c, wc_sum, w, self._tol, trig)
-        est = estimate_crossing(np.array(m), np.array(_input_cov(hv, pv, ph)), method,
-                                **self._method_params)
-        return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
-                float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),
-                float(est.s_human), float(est.sin_angle), bool(est.valid))
 
     def predicted_risk(self, v_robot: float) -> float:
         """Risk of the current crossing estimate if the robot were commanded ``v_robot`` (m/s).
@@ -452,9 +421,6 @@ HRCrossingEnv.__doc__ = (HRCrossingEnv.__doc__ or "") + "\n    **Observation lay
     "\n".join("    " + line for line in (_observation_module.__doc__ or "").splitlines())
 
 
-_ALL6 = [0, 1, 2, 3, 4, 5]
-
-
 class StepEstimate(NamedTuple):
     """What the robot knows at one step (rad, m, m/s; variances in squared units).
 
@@ -492,51 +458,7 @@ class CrossingState(NamedTuple):
     valid: bool
 
 
-def _input_cov(hv, pv, ph) -> list[list[float]]:
-    """The 6-input covariance of :meth:`HRCrossingEnv._sense`, order (phi_R, phi_H, x_R,
-    y_R, x_H, y_H): independent robot (odometry: heading ``hv``, position ``pv``) and
-    pedestrian (tracker, grown: the 3x3 ``ph``) blocks."""
-    return [
-        [hv, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, ph[0][0], 0.0, 0.0, ph[0][1], ph[0][2]],
-        [0.0, 0.0, pv, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, pv, 0.0, 0.0],
-        [0.0, ph[1][0], 0.0, 0.0, ph[1][1], ph[1][2]],
-        [0.0, ph[2][0], 0.0, 0.0, ph[2][1], ph[2][2]],
-    ]
-
-
-def _block_cholesky(hv, pv, ph):
-    """Cholesky factor of the environment's 6-input covariance, or None.
-
-    The covariance built in :meth:`HRCrossingEnv._sense` is block-structured: independent
-    robot variances ``hv`` (phi_R) and ``pv`` (x_R and y_R) at indices (0, 2, 3) and the
-    pedestrian's 3x3 block ``ph`` at (phi_H, x_H, y_H) = (1, 4, 5). Its lower Cholesky
-    factor in the paper's order then has no fill-in across the blocks, which this writes
-    out directly. Returns None (use the general factorisation) unless every pivot is
-    clearly positive.
-    """
-    ph00, ph10, ph11 = ph[0][0], ph[1][0], ph[1][1]
-    ph20, ph21, ph22 = ph[2][0], ph[2][1], ph[2][2]
-    if hv <= 0.0 or ph00 <= 0.0 or pv <= 0.0:
-        return None
-    l11 = math.sqrt(ph00)
-    l41 = ph10 / l11
-    l51 = ph20 / l11
-    a = ph11 - l41 * l41
-    if a <= 1e-12 * ph11:
-        return None
-    l44 = math.sqrt(a)
-    l54 = (ph21 - l51 * l41) / l44
-    b = ph22 - l51 * l51 - l54 * l54
-    if b <= 1e-12 * ph22:
-        return None
-    r = math.sqrt(pv)
-    return [
-        [math.sqrt(hv), 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, l11, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, r, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, r, 0.0, 0.0],
-        [0.0, l41, 0.0, 0.0, l44, 0.0],
-        [0.0, l51, 0.0, 0.0, l54, math.sqrt(b)],
-    ]
+# the env's input covariance and its factor live in the core; these names are kept for
+# the tests that compare the env against the general estimate
+_input_cov = block_cov
+_block_cholesky = block_cholesky

@@ -6,10 +6,11 @@ look-ahead growth, crossing estimate, risk, observation, reward, cost -- as arra
 the envs, on :class:`hrnav_env.world.batch.BatchWorld` (one pymunk space):
 
 * the tracker is one batched :class:`~hrnav_env.core.kalman.AgentTracker` (numpy filter);
-* the crossing estimate is one call of :func:`hrnav_env.core.estimate_crossing` on
-  ``(M, 6)`` means and ``(M, 6, 6)`` covariances for ``"linearization"`` and
-  ``"sigma_point"`` (the core's vectorised path); the other methods (fuzzy, Monte Carlo)
-  loop over the problems with the single env's call, so they give its numbers;
+* the crossing estimate is one call of the configured method's batch kernel
+  (:class:`hrnav_env.core.CrossingEstimator`, from the core's registry) on ``(M, 6)``
+  means and ``(M, 6, 6)`` covariances for ``"linearization"`` and ``"sigma_point"``; the
+  other methods (fuzzy, Monte Carlo) have no batch kernel and loop over the problems
+  with the single env's call, so they give its numbers;
 * risk, look-ahead and observation use the ``*_batch`` kernels of
   :mod:`hrnav_env.safety.risk`, :mod:`hrnav_env.perception.arrival` and
   :mod:`hrnav_env.envs.observation`, tied by tests to the single env's scalar code.
@@ -71,7 +72,7 @@ from gymnasium.vector.utils import batch_space
 
 from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
-from ..core.estimate import estimate_blocks_batch, estimate_crossing
+from ..core import crossing_estimator
 from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import (
@@ -83,7 +84,6 @@ from ..world.batch import MAX_ENVS, BatchWorld
 from .config import HRCrossingConfig
 from .observation import crossing_features_batch, observation_names
 
-_FAST_METHODS = ("linearization", "sigma_point")
 _REWARD_TERMS = ("progress", "success", "collision", "time", "risk", "wall")
 
 
@@ -137,8 +137,7 @@ class HRCrossingVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
 
         est = cfg.estimator
-        self._method = est.uncertainty
-        self._method_params = dict(est.method_params)
+        self._estimator = crossing_estimator(est.uncertainty, **est.method_params)
         self._tracker = tracker_from_config(cfg)
         r = cfg.robot
         self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
@@ -410,23 +409,10 @@ class HRCrossingVectorEnv(VectorEnv):
         s["t_h"][pick] = np.where(c.applies, c.t_human, s_h / vh_f)
 
     def _estimate(self, m: np.ndarray, C: np.ndarray):
-        if self._method in _FAST_METHODS:
-            # the env's block-structured covariance: the factor written out directly
-            res = estimate_blocks_batch(m, C, self._method, self._method_params)
-            if res is not None:
-                xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = res
-                return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
-            est = estimate_crossing(m, C, self._method, **self._method_params)
-            ests = [est]
-        else:  # fuzzy and Monte Carlo: the single env's call, problem by problem
-            ests = [estimate_crossing(m[j], C[j], self._method, **self._method_params)
-                    for j in range(len(m))]
-        mean = np.array([e.mean for e in ests]).reshape(-1, 2)
-        cov = np.array([e.cov for e in ests]).reshape(-1, 2, 2)
-        flat = [np.array([getattr(e, a) for e in ests]).reshape(-1)
-                for a in ("s_robot", "s_human", "valid")]
-        return (mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1], flat[0],
-                flat[1], flat[2].astype(bool))
+        """The crossing estimates of the ``M`` problems ``m (M, 6)``, ``C (M, 6, 6)``: the
+        configured method's batch kernel (the core's registry)."""
+        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch(m, C)
+        return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
 
     def _risk_terms(self, v_cmd: np.ndarray, pick=slice(None)) -> ConflictRisk:
         """HRCrossingEnv._risk_terms for the rows ``pick``, commanded speeds ``v_cmd``."""
