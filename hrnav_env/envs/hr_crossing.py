@@ -27,6 +27,7 @@ from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
 from .observation import crossing_features, observation_names
+from .reward import step_reward, zero_terms
 
 
 class HRCrossingEnv(gym.Env):
@@ -57,7 +58,8 @@ class HRCrossingEnv(gym.Env):
     **Reward** the sum of ``info["rewards"]``: ``progress`` (weight x metres gained toward
     the goal), ``success`` (once), ``collision`` (once), ``time`` (every step), ``risk``
     (weight x cost; weight 0 by default) and ``wall`` (touching a wall); weights in
-    :class:`hrnav_env.envs.config.RewardConfig`.
+    :class:`hrnav_env.envs.config.RewardConfig`, the terms in
+    :mod:`hrnav_env.envs.reward`.
 
     **Cost** ``info["cost"]`` is the collision risk in [0, 1] (the Safety-Gymnasium
     convention): the probability, calibrated against the event of
@@ -158,8 +160,7 @@ class HRCrossingEnv(gym.Env):
         self._shield_info = None
         self._sense()
         obs = self._observe()
-        info = self._info({"progress": 0.0, "success": 0.0, "collision": 0.0, "time": 0.0,
-                           "risk": 0.0, "wall": 0.0}, 0.0)
+        info = self._info(zero_terms(), 0.0)
         info["scenario"] = self.scenario_spec
         if self.render_mode == "human":
             self.render()
@@ -185,22 +186,14 @@ class HRCrossingEnv(gym.Env):
         goal_dist = w.robot_goal_distance
         collided = w.collided
         success = goal_dist <= self._goal_tol and not collided
-        rw = self.config.reward
         risk = self._risk
-        terms = {
-            "progress": rw.progress * (self._prev_goal_dist - goal_dist),
-            "success": rw.success if success else 0.0,
-            "collision": rw.collision if collided else 0.0,
-            "time": rw.time,
-            "risk": rw.risk * risk,
-            "wall": rw.wall if w.hit_wall else 0.0,
-        }
+        terms, reward = step_reward(self.config.reward, {
+            "progress": self._prev_goal_dist - goal_dist, "success": success,
+            "collision": collided, "risk": risk, "wall": w.hit_wall})
         self._prev_goal_dist = goal_dist
         self._success = success
         obs = self._observe()
         info = self._info(terms, risk)
-        reward = (terms["progress"] + terms["success"] + terms["collision"] + terms["time"]
-                  + terms["risk"] + terms["wall"])
         if self.render_mode == "human":
             self.render()
         return obs, reward, success or collided, False, info

@@ -83,8 +83,7 @@ from ..safety.risk import (
 from ..world.batch import MAX_ENVS, BatchWorld
 from .config import HRCrossingConfig
 from .observation import crossing_features_batch, observation_names
-
-_REWARD_TERMS = ("progress", "success", "collision", "time", "risk", "wall")
+from .reward import step_reward, zero_terms
 
 
 def _copy_info(info: dict) -> dict:
@@ -206,21 +205,13 @@ class HRCrossingVectorEnv(VectorEnv):
         goal_dist = w.robot_goal_distance
         collided = w.robots.collided.copy()
         success = (goal_dist <= rc.goal_tolerance) & ~collided
-        rw = self.config.reward
         risk = self._env_risk()
         n = self.num_envs
-        terms = {
-            "progress": rw.progress * (self._prev_goal_dist - goal_dist),
-            "success": np.where(success, rw.success, 0.0),
-            "collision": np.where(collided, rw.collision, 0.0),
-            "time": np.full(n, rw.time),
-            "risk": rw.risk * risk,
-            "wall": np.where(w.robots.hit_wall, rw.wall, 0.0),
-        }
+        terms, reward = step_reward(self.config.reward, {
+            "progress": self._prev_goal_dist - goal_dist, "success": success,
+            "collision": collided, "risk": risk, "wall": w.robots.hit_wall})
         self._prev_goal_dist = goal_dist
         self._success = success
-        reward = (terms["progress"] + terms["success"] + terms["collision"] + terms["time"]
-                  + terms["risk"] + terms["wall"])
         terminated = success | collided
         if self.max_episode_steps is None:
             truncated = np.zeros(n, bool)
@@ -320,7 +311,7 @@ class HRCrossingVectorEnv(VectorEnv):
                          f"row (a0, a1) per env; got {show(actions)} ({what})")
 
     def _zero_terms(self) -> dict:
-        return {t: np.zeros(self.num_envs) for t in _REWARD_TERMS}
+        return zero_terms(self.num_envs)
 
     def _start(self, ids: np.ndarray, specs) -> None:
         """Episode state of the envs ``ids`` just reset in the world (HRCrossingEnv.reset)."""
