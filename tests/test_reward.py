@@ -9,6 +9,7 @@ weight non-zero.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from functools import reduce
 
@@ -43,6 +44,12 @@ def test_every_weight_of_the_config_has_one_term():
     kinds = dict(REWARD_TERM_KINDS)
     assert set(kinds.values()) <= {SCALED, EVENT, PER_STEP}
     assert QUANTITIES == tuple(n for n in REWARD_TERMS if kinds[n] != PER_STEP)
+    # the step's quantities are keyword-only, one per quantity: none can be left out
+    params = list(inspect.signature(step_reward).parameters.values())
+    assert [p.name for p in params[1:]] == list(QUANTITIES)
+    assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in params[1:])
+    with pytest.raises(TypeError):
+        step_reward(RewardConfig(), progress=0.1, success=False, collision=False, risk=0.0)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -53,7 +60,7 @@ def test_scalar_terms_are_weight_times_quantity_summed_in_order(seed):
     q = {"progress": float(rng.normal(0, 0.1)), "success": bool(rng.integers(2)),
          "collision": bool(rng.integers(2)), "risk": float(rng.uniform()),
          "wall": bool(rng.integers(2))}
-    terms, reward = step_reward(rw, q)
+    terms, reward = step_reward(rw, **q)
     assert tuple(terms) == REWARD_TERMS
     assert terms["progress"] == rw.progress * q["progress"]
     assert terms["risk"] == rw.risk * q["risk"]
@@ -72,10 +79,10 @@ def test_array_terms_equal_the_scalar_terms_row_by_row():
     q = {"progress": rng.normal(0, 0.1, n), "success": rng.integers(0, 2, n).astype(bool),
          "collision": rng.integers(0, 2, n).astype(bool), "risk": rng.uniform(size=n),
          "wall": rng.integers(0, 2, n).astype(bool)}
-    terms, reward = step_reward(rw, q)
+    terms, reward = step_reward(rw, **q)
     assert reward.shape == (n,) and all(v.shape == (n,) for v in terms.values())
     for i in range(n):
-        row_terms, row_reward = step_reward(rw, {k: v[i].item() for k, v in q.items()})
+        row_terms, row_reward = step_reward(rw, **{k: v[i].item() for k, v in q.items()})
         assert reward[i].tobytes() == np.float64(row_reward).tobytes()
         for name in REWARD_TERMS:
             assert terms[name][i].tobytes() == np.float64(row_terms[name]).tobytes(), name

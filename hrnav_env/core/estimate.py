@@ -234,26 +234,31 @@ def _estimate_batched(mean, cov, spec: MethodSpec, weights, tol) -> CrossingEsti
 
 def estimate_blocks_batch(mean: np.ndarray, cov: np.ndarray, method: str,
                           params: dict) -> tuple | None:
-    """Linearization or sigma points for a batch whose covariance has the environments'
-    block structure (:func:`hrnav_env.core.batched.block_entries`), or None when it does
-    not (then call :func:`estimate_crossing`).
+    """The method's batch kernel (:mod:`hrnav_env.core.registry`: linearization or sigma
+    points) for a batch whose covariance has the environments' block structure
+    (:func:`hrnav_env.core.batched.block_entries`), or None when it does not or the
+    method has no batch kernel (then call :func:`estimate_crossing`).
 
     ``mean (M, 6)`` and ``cov (M, 6, 6)`` come from the environment's own tracker and
     odometry (finite, within the crossing limits), so the general validation is skipped,
     as the single environment's scalar path does. ``params`` are the method's (checked by
-    :class:`hrnav_env.envs.config.EstimatorConfig`). Returns the fast path's 9-tuple of
-    arrays ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``, equal to
-    :func:`estimate_crossing` on the same batch to rounding.
+    :class:`hrnav_env.envs.config.EstimatorConfig` or :func:`crossing_estimator`). Returns
+    the fast path's 9-tuple of arrays ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle,
+    valid)``, equal to :func:`estimate_crossing` on the same batch to rounding.
     """
     spec = method_spec(method)
     if spec.batch is None:
         return None
+    weights = SigmaWeights(sigma_point_params(params)) if spec.sigma else None
+    return _blocks_batch(spec, mean, cov, float(params.get("parallel_tol", PARALLEL_TOL)),
+                         weights)
+
+
+def _blocks_batch(spec: MethodSpec, mean, cov, tol: float, weights) -> tuple | None:
     blocks = batched.block_entries(cov)
     if blocks is None:
         return None
     s, L = blocks
-    tol = float(params.get("parallel_tol", PARALLEL_TOL))
-    weights = SigmaWeights(sigma_point_params(params)) if spec.sigma else None
     return spec.batch([mean[:, i] for i in range(6)], s, L, ALL_INPUTS, tol, weights)
 
 
@@ -320,7 +325,7 @@ class CrossingEstimator:
 
     def _batch_kernel(self, mean: np.ndarray, cov: np.ndarray) -> tuple:
         # the environments' block structure: the factor written out directly
-        res = estimate_blocks_batch(mean, cov, self.method, self.params)
+        res = _blocks_batch(self.spec, mean, cov, self.tol, self.weights)
         if res is not None:
             return res
         return _tuple_of_arrays([estimate_crossing(mean, cov, self.method, **self.params)])

@@ -12,6 +12,11 @@ problem given as plain floats:
 
 Both return the tuple ``(x_c, y_c, P_xx, P_xy, P_yy, s_R, s_H, sin_angle, valid)``.
 
+The environments' input covariance has two independent blocks (robot odometry,
+pedestrian tracker): :func:`block_cov` builds it, :func:`block_cholesky` writes out its
+factor and :func:`linearize_blocks` sums ``J C J^T`` over the blocks only. Which of these
+kernels serves which method is recorded in :mod:`hrnav_env.core.registry`.
+
 The sigma-point version exploits the lower-triangular Cholesky factor: only its first two
 columns move a heading, so the images of the other ``2 (k - 2)`` points reuse the
 cosines and sines of the mean headings, and ``cos(phi +- d)`` comes from one ``cos d`` and

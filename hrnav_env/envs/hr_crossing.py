@@ -187,9 +187,9 @@ class HRCrossingEnv(gym.Env):
         collided = w.collided
         success = goal_dist <= self._goal_tol and not collided
         risk = self._risk
-        terms, reward = step_reward(self.config.reward, {
-            "progress": self._prev_goal_dist - goal_dist, "success": success,
-            "collision": collided, "risk": risk, "wall": w.hit_wall})
+        terms, reward = step_reward(
+            self.config.reward, progress=self._prev_goal_dist - goal_dist, success=success,
+            collision=collided, risk=risk, wall=w.hit_wall)
         self._prev_goal_dist = goal_dist
         self._success = success
         obs = self._observe()

@@ -207,9 +207,9 @@ class HRCrossingVectorEnv(VectorEnv):
         success = (goal_dist <= rc.goal_tolerance) & ~collided
         risk = self._env_risk()
         n = self.num_envs
-        terms, reward = step_reward(self.config.reward, {
-            "progress": self._prev_goal_dist - goal_dist, "success": success,
-            "collision": collided, "risk": risk, "wall": w.robots.hit_wall})
+        terms, reward = step_reward(
+            self.config.reward, progress=self._prev_goal_dist - goal_dist, success=success,
+            collision=collided, risk=risk, wall=w.robots.hit_wall)
         self._prev_goal_dist = goal_dist
         self._success = success
         terminated = success | collided
