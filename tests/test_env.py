@@ -265,7 +265,7 @@ def test_render_rgb_array_and_video(tmp_path):
 
 def test_structured_cholesky_equals_the_general_factor():
     from hrnav_env.core import fastpath
-    from hrnav_env.envs.hr_crossing import _block_cholesky
+    from hrnav_env.core.fastpath import block_cholesky
 
     rng = np.random.default_rng(0)
     for _ in range(50):
@@ -276,6 +276,6 @@ def test_structured_cholesky_equals_the_general_factor():
         cov[0, 0], cov[2, 2], cov[3, 3] = hv, pv, pv
         cov[np.ix_([1, 4, 5], [1, 4, 5])] = ph
         rows = cov.tolist()
-        general = fastpath._cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
-        block = _block_cholesky(float(hv), float(pv), ph.tolist())
+        general = fastpath.cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
+        block = block_cholesky(float(hv), float(pv), ph.tolist())
         np.testing.assert_allclose(block, general, rtol=1e-12, atol=1e-15)

@@ -135,11 +135,12 @@ def _slow_env_class():
     covariance through :func:`estimate_crossing` (validation, general Cholesky, its own
     cosines and sines): the reference for the env's block-structured fast path."""
     from hrnav_env.core import estimate_crossing
-    from hrnav_env.envs.hr_crossing import HRCrossingEnv, _input_cov
+    from hrnav_env.core.fastpath import block_cov
+    from hrnav_env.envs.hr_crossing import HRCrossingEnv
 
     class SlowEstimate(HRCrossingEnv):
         def _estimate(self, m, hv, pv, ph, trig):
-            est = estimate_crossing(np.array(m), np.array(_input_cov(hv, pv, ph)),
+            est = estimate_crossing(np.array(m), np.array(block_cov(hv, pv, ph)),
                                     self._method, **self._method_params)
             return (float(est.mean[0]), float(est.mean[1]), float(est.cov[0, 0]),
                     float(est.cov[0, 1]), float(est.cov[1, 1]), float(est.s_robot),

@@ -119,8 +119,6 @@ def cholesky_active(C, active, scale, rtol=PSD_RTOL):
     return L
 
 
-_cholesky_active = cholesky_active  # the name earlier code and tests use
-
 
 def block_cov(hv: float, pv: float, ph) -> list[list[float]]:
     """The environments' 6x6 input covariance as row lists, order (phi_R, phi_H, x_R, y_R,

@@ -24,10 +24,7 @@ from dataclasses import dataclass, field
 
 from .._validate import check_flag, check_integer, check_real, show
 from ..core.estimate import METHOD_PARAMS, METHODS
-from ..core.fuzzy import get_model as fuzzy_model
-from ..core.geometry import MIN_PARALLEL_TOL
-from ..core.monte_carlo import MAX_SAMPLES as MC_MAX_SAMPLES
-from ..core.sigma_points import point_weights
+from ..core.registry import check_method_params
 from ..safety.risk import RiskConfig
 from ..world.batch import MAX_PEDS
 from ..world.config import (
@@ -109,24 +106,12 @@ class EstimatorConfig:
                        unit=unit)
 
     def _check_method_params(self) -> None:
-        """The method's parameters by the core's own rules, here at construction: the env's
-        fast paths read them unchecked, and the fuzzy model is built on the first step."""
-        p = self.method_params
+        """The method's parameters by the core registry's rules
+        (:func:`hrnav_env.core.registry.check_method_params`), here at construction: the
+        env's fast paths read them unchecked, and the fuzzy model is built on the first
+        step."""
         try:
-            if "parallel_tol" in p:
-                check_real(p["parallel_tol"], "parallel_tol", MIN_PARALLEL_TOL, 1.0,
-                           hi_open=True)
-            if self.uncertainty in ("sigma_point", "fuzzy_sigma_point"):
-                sp = {k: p[k] for k in ("kind", "alpha", "beta", "kappa") if k in p}
-                for n in range(1, 7):  # the env uses 1 to 6 uncertain inputs
-                    point_weights(n, **sp)
-            if self.uncertainty.startswith("fuzzy"):
-                fuzzy_model(**{k: p[k] for k in ("sector_deg", "membership") if k in p})
-            if self.uncertainty == "monte_carlo":
-                if "n_samples" in p:
-                    check_integer(p["n_samples"], "n_samples", 2, MC_MAX_SAMPLES)
-                if "robust" in p:
-                    check_flag(p["robust"], "robust")
+            check_method_params(self.uncertainty, self.method_params)
         except ValueError as exc:
             raise ValueError(f"estimator.method_params: {exc}") from None
 

@@ -19,7 +19,7 @@ from gymnasium.error import ResetNeeded
 
 from .._validate import check_action, show
 from ..core import crossing_estimator
-from ..core.fastpath import block_cholesky, block_cov, heading_trig
+from ..core.fastpath import heading_trig
 from ..perception.arrival import grown_heading_variances, time_to_crossing
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival
@@ -450,8 +450,3 @@ class CrossingState(NamedTuple):
     sin_angle: float
     valid: bool
 
-
-# the env's input covariance and its factor live in the core; these names are kept for
-# the tests that compare the env against the general estimate
-_input_cov = block_cov
-_block_cholesky = block_cholesky
