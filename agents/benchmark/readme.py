@@ -13,19 +13,13 @@ import json
 import sys
 from pathlib import Path
 
-from .report import _cell, _diff, _p
+from .report import TABLE_METRICS, _cell, _diff, _p
 from .variants import VARIANTS
 
 START, END = "<!-- benchmark:start -->", "<!-- benchmark:end -->"
-#: (metric, column title, scale) of the README's tables.
-README_METRICS = (
-    ("success_rate", "success %", 100.0),
-    ("collision_rate", "collision %", 100.0),
-    ("timeout_rate", "timeout %", 100.0),
-    ("time_to_goal", "time to goal (s)", 1.0),
-    ("cost_rate", "cost / step", 1.0),
-    ("spl", "SPL", 1.0),
-)
+#: (metric, column title, scale) of the README's tables: the report's main columns but the
+#: minimum distance.
+README_METRICS = tuple(c for c in TABLE_METRICS if c[0] != "min_distance")
 
 
 def readme_tables(results: dict) -> str:
