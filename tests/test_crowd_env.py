@@ -288,3 +288,16 @@ def test_baselines_refuse_a_crowd_observation_and_run_through_the_view():
     assert o[19] == pytest.approx(obs[5])  # the crowd's cost in the risk entry
     res = run_episodes(TTCYield(), n_episodes=2, env_id="HRCrowd-v0", seed_start=5)
     assert len(res) == 2 and all(r.steps > 0 for r in res)
+
+
+def test_evaluator_takes_the_crowds_robot_goal_for_spl():
+    """The crowd's scenario is one spec per pedestrian: SPL's shortest path is the robot's
+    start-to-goal distance (the circle's diameter minus the goal tolerance)."""
+    from agents.baselines import GoToGoal
+    from agents.evaluation import run_episodes
+
+    env = gym.make("HRCrowd-v0")
+    cfg = env.unwrapped.config
+    res = run_episodes(GoToGoal(), GoToGoal().env_kwargs(), n_episodes=1, env_id="HRCrowd-v0")
+    want = 2 * cfg.scenario.circle_radius - cfg.robot.goal_tolerance
+    assert res[0].metrics["shortest_path"] == pytest.approx(want, abs=1e-6)

@@ -209,6 +209,8 @@ def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want
              goal_tolerance: float = 0.0):
     obs, info = env.reset(seed=seed)
     spec = info.get("scenario")
+    if isinstance(spec, (tuple, list)):  # a crowd: one spec per pedestrian, one robot
+        spec = spec[0] if spec else None
     record = want(spec)
     # per-step arrays of every episode, for agents.metrics
     poses = [tuple(info["robot"])]
