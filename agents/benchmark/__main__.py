@@ -21,7 +21,11 @@ from .variants import VARIANTS
 EXIT_BAD_INPUT = 2
 #: Defaults of --seeds and --episodes, and their --quick values.
 DEFAULT_SEEDS, QUICK_SEEDS = 5, 2
-DEFAULT_EPISODES, QUICK_EPISODES = 200, 10
+DEFAULT_EPISODES, QUICK_EPISODES = 100, 10
+#: Default --budget: half of ppo.yaml's 1 M steps per model, so that the default run (2 envs,
+#: 5 seeds, 40 PPO models) takes about 1.5 h on 2 cores (measured: 90 min with other jobs on
+#: the machine); --budget 2 trains with ppo.yaml's own budgets.
+DEFAULT_BUDGET = 0.5
 
 
 def hr_envs() -> list[str]:
@@ -75,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int_at_least(1), default=None,
                    help="held-out evaluation episodes per trial (default "
                         f"{DEFAULT_EPISODES}; --quick {QUICK_EPISODES})")
-    p.add_argument("--budget", type=_budget, default=1.0,
-                   help="scale of the training steps of agents/configs/ppo.yaml (default 1)")
+    p.add_argument("--budget", type=_budget, default=DEFAULT_BUDGET,
+                   help="scale of the training steps of agents/configs/ppo.yaml (default "
+                        f"{DEFAULT_BUDGET:g}: 500k steps per model)")
     p.add_argument("--quick", action="store_true",
                    help="tiny budgets (4096 steps per model, 2 seeds, 10 episodes): a smoke "
                         "run of a few minutes")

@@ -30,8 +30,9 @@ def readme_tables(results: dict) -> str:
     out = [f"*Generated from `{st.get('out', 'results.json')}`* — {st['seeds']} seeds per "
            f"variant (PPO training seeds 0, {st['train_seed_stride']}, …), {st['episodes']} "
            f"held-out episodes per seed (seeds from {st['eval_seed_start']:,}), PPO steps per "
-           f"model: {steps}; wall time {st['wall_time_s'] / 60:.0f} min on {st['workers']} "
-           "workers. Cells: IQM over seeds [stratified bootstrap 95 % CI]."]
+           f"model: {steps}; wall time of its last invocation {st['wall_time_s'] / 60:.1f} min "
+           f"on {st['workers']} workers (a resumed run redoes only what is missing). Cells: "
+           "IQM over seeds [stratified bootstrap 95 % CI]."]
     for env_id, agg in results["aggregate"].items():
         head = ["variant", *(t for _, t, _ in README_METRICS)]
         out += ["", f"**{env_id}**", "", "| " + " | ".join(head) + " |",
