@@ -55,8 +55,8 @@ from stable_baselines3.common.vec_env import (
 
 from hrnav_env import CostPenaltyReward
 
-from .evaluation import EVAL_SEED_START
 from .lagrangian import EpisodeCostCallback, LagrangianCallback, check_lagrangian_params
+from .seeds import EVAL_SEED_START
 
 #: Training variants, in the order they are trained.
 VARIANTS = ("naive", "risk_aware", "lagrangian")

@@ -11,13 +11,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .. import metrics as nav_metrics
+from ..seeds import EVAL_SEED_START
 
 #: The environment the evaluator builds unless told otherwise.
 DEFAULT_ENV_ID = "HRCrossing-v0"
 
-#: First evaluation seed: episode ``i`` uses ``EVAL_SEED_START + i``. Training and tuning
-#: use seeds below this.
-EVAL_SEED_START = 1_000_000
 
 
 # ======================================================================================
