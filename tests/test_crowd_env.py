@@ -212,15 +212,19 @@ def test_bad_configuration_names_the_field():
 def test_shields_work_on_the_crowd():
     env = SafetyShield(gym.make("HRCrowd-v0"), threshold=0.1)
     obs, _ = env.reset(seed=3)
-    active = 0
+    active = lowered = 0
     for _ in range(120):
         _, _, te, tr, info = env.step(np.array([1.0, 0.0], np.float32))
         rec = info["shield"]
         active += rec["active"]
         if rec["active"]:
-            assert rec["risk_after"] < rec["risk_before"]
+            # the shield never picks a riskier command; when every candidate is certain
+            # to conflict (risk 1) it cannot lower the risk, only keep it
+            assert rec["risk_after"] <= rec["risk_before"]
+            lowered += rec["risk_after"] < rec["risk_before"]
         if te or tr:
             break
+    assert active > 0 and lowered > 0
     venv = VectorSafetyShield(_vec(4), threshold=0.1)
     venv.reset(seed=3)
     for _ in range(40):

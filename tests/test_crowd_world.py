@@ -282,8 +282,10 @@ def _check_layout(name, specs, args):
         assert s.name == name and s.robot_start == rs and s.robot_goal == rg
         (hx, hy), (gx, gy) = s.ped_start, s.ped_goal
         assert fm.segment_free(hx, hy, gx, gy, m_h)
-        assert math.dist((hx, hy), rs[:2]) >= robot_gap
-        assert math.dist((gx, gy), rg) >= robot_gap
+        # nobody starts or stops on the robot's start or goal (CrowdNav's rule): a pedestrian
+        # stopping on the robot's start would walk into a robot that waits there
+        for p in ((hx, hy), (gx, gy)):
+            assert math.dist(p, rs[:2]) >= robot_gap and math.dist(p, rg) >= robot_gap
         for o in specs[:i]:
             assert math.dist(s.ped_start, o.ped_start) >= ped_gap
             assert math.dist(s.ped_goal, o.ped_goal) >= ped_gap

@@ -512,7 +512,14 @@ def _layout(rng: np.random.Generator, ctx: _Ctx, name: str, k: int
             hs, hg, v_h = draw(rng, ctx)
             if not fm.segment_free(hs[0], hs[1], hg[0], hg[1], m_h):
                 continue
-            if (math.dist(hs, rs) < ctx.min_start or math.dist(hg, rg) < ctx.min_start
+            # No pedestrian starts or stops within min_start of the robot's start or goal.
+            # CrowdNav rejects a human starting near the robot's position or its goal; on
+            # the circle (antipodal walks) that also keeps human goals off the robot's
+            # start. Checking only start-start and goal-goal (the same pair twice on the
+            # circle) let a pedestrian walk onto a robot waiting at its start: "wait 10 s,
+            # then drive" collided in 30 % of episodes, 0 % with this rule.
+            if (min(math.dist(hs, rs), math.dist(hs, rg), math.dist(hg, rs),
+                    math.dist(hg, rg)) < ctx.min_start
                     or any(math.dist(hs, o.ped_start) < ped_gap
                            or math.dist(hg, o.ped_goal) < ped_gap for o in specs)):
                 continue
