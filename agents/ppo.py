@@ -70,7 +70,7 @@ MAX_TRAIN_SEED = EVAL_SEED_START
 
 #: Keys of a variant that are not PPO arguments.
 _RUN_KEYS = {"env_id", "env_kwargs", "n_envs", "vec_env", "n_timesteps", "checkpoint_freq",
-             "policy", "policy_kwargs"}
+             "policy", "policy_kwargs", "per_env"}
 _VARIANT_KEYS = {
     "naive": set(),
     "risk_aware": {"cost_lambda"},
@@ -148,6 +148,9 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
     if not isinstance(vcfg["env_kwargs"] or {}, dict):
         raise TrainingError(f"{variant}.env_kwargs must be a mapping")
     env_id_of(vcfg, variant)
+    per_env = vcfg.get("per_env")
+    if per_env is not None:
+        _check_per_env(variant, vcfg, per_env)
     for key in _VARIANT_KEYS[variant]:
         v = vcfg[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -161,10 +164,47 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
             raise TrainingError(str(exc)) from None
 
 
+def _check_per_env(variant: str, vcfg: dict, per_env) -> None:
+    """Check a section's ``per_env`` block: registered env ids mapping to overrides of the
+    section's own keys, each giving a valid section for that env."""
+    import hrnav_env
+
+    if not isinstance(per_env, dict):
+        raise TrainingError(f"{variant}.per_env must be a mapping of env id -> settings")
+    for env_id, over in per_env.items():
+        if env_id not in hrnav_env.ENVS:
+            raise TrainingError(f"{variant}.per_env: unknown env {env_id!r}; registered: "
+                                f"{sorted(hrnav_env.ENVS)}")
+        if not isinstance(over, dict):
+            raise TrainingError(f"{variant}.per_env.{env_id} must be a mapping")
+        bad = set(over) & {"per_env", "env_id"}
+        if bad:
+            raise TrainingError(f"{variant}.per_env.{env_id} cannot set {sorted(bad)}")
+        validate_variant_config(variant, section_for_env(vcfg, env_id))
+
+
+def section_for_env(vcfg: dict, env_id: str) -> dict:
+    """A variant section as it trains on ``env_id``: its ``per_env[env_id]`` settings (if
+    any) over its own (``env_kwargs`` merged key by key, everything else replaced), with
+    ``env_id`` set and ``per_env`` gone. Hyperparameters keyed by env id, as in
+    rl-baselines3-zoo: a crowd needs other penalty weights than one pedestrian."""
+    bare = env_id.split(":", 1)[-1]
+    out = copy.deepcopy({k: v for k, v in vcfg.items() if k != "per_env"})
+    over = copy.deepcopy((vcfg.get("per_env") or {}).get(bare) or {})
+    env_kwargs = {**(out.get("env_kwargs") or {}), **(over.pop("env_kwargs", None) or {})}
+    out.update(over)
+    out["env_kwargs"] = env_kwargs
+    out["env_id"] = env_id
+    return out
+
+
 def _variant_cfg(variant: str, cfg: dict) -> dict:
-    """The variant's section, whether ``cfg`` is the whole config or the section itself."""
+    """The variant's section, whether ``cfg`` is the whole config or the section itself,
+    with its ``per_env`` settings for the env it trains on applied."""
     vcfg = cfg[variant] if variant in cfg and isinstance(cfg[variant], dict) else cfg
     validate_variant_config(variant, vcfg)
+    if vcfg.get("per_env"):
+        return section_for_env(vcfg, env_id_of(vcfg, variant))
     return copy.deepcopy(vcfg)
 
 

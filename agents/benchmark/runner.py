@@ -85,6 +85,8 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
     """
     import hrnav_env
 
+    from ..ppo import section_for_env
+
     out = Path(out)
     train_jobs: dict[tuple, dict] = {}
     eval_jobs, skipped = [], []
@@ -103,8 +105,7 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
                        "path": str(trial_path(out, env_id, name, k))}
                 if v.learned:
                     model = v.model_name
-                    section = training_section(VARIANTS[model], cfg)
-                    section["env_id"] = env_id
+                    section = section_for_env(training_section(VARIANTS[model], cfg), env_id)
                     if env_id in NATIVE_TRAINING_ENVS:
                         section["vec_env"] = "native"
                     run_dir = model_run_dir(out, env_id, model, k)
