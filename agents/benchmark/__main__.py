@@ -16,7 +16,7 @@ from pathlib import Path
 
 from hrnav_env.cli import check_output_dir, choice_list, int_at_least
 
-from .variants import VARIANTS
+from ..variants import VARIANTS
 
 EXIT_BAD_INPUT = 2
 #: Defaults of --seeds and --episodes, and their --quick values.

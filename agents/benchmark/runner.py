@@ -33,7 +33,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..evaluation import EVAL_SEED_START
-from .variants import VARIANTS, shield_threshold, training_section
+from ..variants import VARIANTS, shield_threshold, training_section
 
 #: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
 TRAIN_SEED_STRIDE = 1000

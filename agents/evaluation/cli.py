@@ -8,6 +8,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..baselines import BASELINES
+from ..variants import (
+    VARIANTS,
+    baseline_variants,
+    default_evaluation_policies,
+    learned_variants,
+    shield_threshold,
+)
 from .episodes import EVAL_SEED_START
 from .report import evaluate_policies
 from .sweeps import sweep
@@ -16,21 +23,15 @@ from .sweeps import sweep
 # command line
 # ======================================================================================
 
-#: PPO policies of the command line: name -> (model file stem, shield threshold).
-PPO_POLICIES = {
-    "naive": ("naive", None),
-    "risk_aware": ("risk_aware", None),
-    "lagrangian": ("lagrangian", None),
-    "mean_only": ("mean_only", None),
-    "naive_shield": ("naive", 0.2),
-}
-#: Baseline policies of the command line: name -> (key of :data:`agents.baselines.BASELINES`,
-#: shield threshold).
-BASELINE_POLICIES = {
-    **{name: (name, None) for name in BASELINES},
-    "goto_shield": ("goto", 0.2),
-}
-DEFAULT_POLICIES = "goto,ttc,risk_yield,goto_shield,naive,risk_aware,lagrangian,naive_shield"
+#: PPO policies of the command line, one per learned variant of the registry:
+#: name -> (model file stem, shield threshold).
+PPO_POLICIES = {name: (VARIANTS[name].model_name, shield_threshold(VARIANTS[name], {}))
+                for name in learned_variants()}
+#: Baseline policies of the command line, one per rule-based variant of the registry:
+#: name -> (key of :data:`agents.baselines.BASELINES`, shield threshold).
+BASELINE_POLICIES = {name: (VARIANTS[name].baseline, shield_threshold(VARIANTS[name], {}))
+                     for name in baseline_variants()}
+DEFAULT_POLICIES = ",".join(default_evaluation_policies())
 
 
 def build_policies(names: Sequence[str], models_dir: Path | str = "agents/pretrained",
