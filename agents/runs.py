@@ -203,6 +203,9 @@ class RunConfig:
             if key in record and (not isinstance(value, kind) or isinstance(value, bool)):
                 raise ValueError(f"corrupt {source}: {key!r} must be a {kind.__name__}; got "
                                  f"{value!r}")
+        bad = [v for v, section in record["ppo"].items() if not isinstance(section, dict)]
+        if bad:
+            raise ValueError(f"corrupt {source}: the 'ppo' section(s) {bad} must be mappings")
         unknown = [v for v in record["variants"] if v not in section_variants()]
         if unknown:
             raise ValueError(f"corrupt {source}: unknown variant(s) {unknown} in 'variants'; "

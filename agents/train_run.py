@@ -35,7 +35,13 @@ from .runs import (
     set_budgets,
     write_config,
 )
-from .variants import VARIANTS, section_variants, train_defaults, train_report_variants
+from .variants import (
+    DEFAULT_SHIELD_THRESHOLD,
+    VARIANTS,
+    section_variants,
+    train_defaults,
+    train_report_variants,
+)
 
 EXIT_BAD_INPUT = 2
 
@@ -360,7 +366,7 @@ def run_evaluation(models: dict, env_kwargs: dict, overrides: dict, evaluation: 
     """Evaluate the models next to the baselines into ``out_dir`` (the report files)."""
     from .evaluation import evaluate_policies
 
-    shield = evaluation.get("shield_threshold", 0.2)
+    shield = evaluation.get("shield_threshold", DEFAULT_SHIELD_THRESHOLD)
     policies = evaluation_policies(models, env_kwargs, overrides, shield)
     reference = evaluation.get("reference", "naive")
     if reference not in policies:
