@@ -57,9 +57,10 @@ from hrnav_env import CostPenaltyReward
 
 from .lagrangian import EpisodeCostCallback, LagrangianCallback, check_lagrangian_params
 from .seeds import EVAL_SEED_START
+from .variants import section_variants
 
 #: Training variants, in the order they are trained.
-VARIANTS = ("naive", "risk_aware", "lagrangian")
+VARIANTS = section_variants()
 #: The hyperparameter file.
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "ppo.yaml"
 #: Env id for training envs: the ``module:`` prefix makes a subprocess import hrnav_env.

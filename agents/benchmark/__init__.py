@@ -1,7 +1,7 @@
 """The benchmark protocol: variants x seeds x envs, trained, then evaluated on held-out episodes.
 
 ``python -m agents.benchmark`` (see ``--help``) trains every learned variant
-(:mod:`agents.benchmark.variants`) for each seed, evaluates every variant on fixed
+(:mod:`agents.variants`) for each seed, evaluates every variant on fixed
 held-out episodes (:mod:`agents.benchmark.runner`), and writes into ``--out``:
 
 ``results.json``
