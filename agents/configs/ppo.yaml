@@ -17,6 +17,8 @@
 #   n_timesteps     default training budget (env steps over all envs)
 #   checkpoint_freq save a checkpoint every this many env steps (all envs together)
 #   policy, policy_kwargs and the PPO arguments: passed to stable_baselines3.PPO as they are
+#   per_env         {env id: settings}: replaces the variant's settings when it trains on
+#                   that env (env_kwargs merged key by key); e.g. HRCrowd-v0 below
 #
 # The default budgets are sized so that `python train.py` (naive + risk_aware, then the
 # 500-episode evaluation) takes about 10 minutes on a 2-core CPU (~4-5k env steps/s per
@@ -56,6 +58,18 @@ risk_aware:
   # typical conflict accumulates a risk of 5-15 over its steps, so 1.0 makes the agent yield
   # to a likely conflict without making it afraid of every pedestrian.
   cost_lambda: 1.0
+  # HRCrowd-v0 (5 pedestrians crossing the robot's path at once): with cost_lambda 1.0
+  # and the default time penalty (-0.01 per step) PPO learns to stand still before it
+  # ever reaches the goal (the 5-seed run before this block: 22 % success, 77 % timeouts)
+  # although "wait, then drive" succeeds in 100 % of the episodes; waiting at the start
+  # costs an episode cost of ~6 (GoToGoal: ~27). A lighter penalty alone still froze
+  # (0.3: no success in 92k steps); with a time penalty of 0.05 per step, standing still
+  # for the whole episode costs as much as a collision (probe, seed 0: 85 % training
+  # success after 150k steps).
+  per_env:
+    HRCrowd-v0:
+      cost_lambda: 0.3
+      env_kwargs: {reward: {time: -0.05}}
 
 lagrangian:
   <<: *ppo
@@ -74,6 +88,13 @@ lagrangian:
   # sat at a low point (eval cost 0.39 > 0.3). 0.02 settles smoothly (eval cost 0.28).
   lambda_lr: 0.02
   lambda_max: 10.0
+  # HRCrowd-v0: the budget above is out of reach in a crowd (a robot that waits at its
+  # start until the crowd has passed accrues an episode cost of ~6), so the multiplier ran
+  # to lambda_max and the policy froze (0-6 % success over 5 seeds). Budget 6, and the
+  # multiplier starts at 0 and rises slowly, so the policy learns to reach the goal before
+  # the penalty bites (probe, seed 0: 96 % training success, 4 % collisions at 150k steps).
+  per_env:
+    HRCrowd-v0: {cost_budget: 6.0, lambda_init: 0.0, lambda_lr: 0.0005}
 
 # Evaluation after training (train.py)
 evaluation:
