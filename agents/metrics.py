@@ -52,6 +52,13 @@ r_k`` the distance between the body surfaces):
     ``sum_t cost_t`` and its mean per step (the risk the env reports in ``info["cost"]``).
 ``steps``
     ``T``.
+
+The cost's reliability (:func:`cost_event_pairs`, :func:`reliability_bins`): each step's
+``info["cost"]`` is paired with its realised event, :func:`hrnav_env.safety.risk.conflict_event`
+(the one definition: the gap to the nearest pedestrian below ``risk.margin`` at that step or
+within ``risk.horizon``), and the pairs are kept as a compact binned summary (per equal-width
+bin: step count, sum of the predicted costs, sum of the events) that adds up over episodes and
+seeds.
 """
 
 from __future__ import annotations
@@ -60,7 +67,9 @@ import math
 
 import numpy as np
 
+from hrnav_env.calibration.metrics import max_bin_gap, reliability_table, wilson_bounds
 from hrnav_env.core._checks import check_bool, check_positive
+from hrnav_env.safety.risk import conflict_event
 
 #: Default personal-space distance (m) between body surfaces for the compliance metric.
 PERSONAL_DISTANCE = 0.5
@@ -269,13 +278,114 @@ def run_metrics(episodes) -> dict:
     return {key: out[key] for key in RUN_METRICS}
 
 
+# ======================================================================================
+# the cost's reliability
+# ======================================================================================
+
+#: Equal-width bins of the reliability summary over [0, 1].
+RELIABILITY_BINS = 10
+#: Smallest bin (steps) whose gap counts toward ``max_bin_gap`` (the calibration study's).
+RELIABILITY_MIN_COUNT = 200
+
+
+def cost_event_pairs(costs, gaps, truncated: bool, dt: float, margin: float,
+                     horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each step's cost and realised event of one episode, as the calibration study pairs them.
+
+    ``costs`` (``T``,) are the steps' ``info["cost"]``; ``gaps`` (``T + 1``,) the smallest
+    body-to-body gap to any pedestrian after each step (``info["separation"]``, the reset
+    first). Step ``k``'s event is :func:`~hrnav_env.safety.risk.conflict_event` of the gaps
+    with the risk's ``margin`` and a window of ``ceil(horizon / dt)`` steps. On the nearest
+    gap this is the OR over pedestrians of each one's event (a gap is below the margin for
+    some pedestrian exactly when the nearest one is), the crowd study's combined event.
+    An episode cut by the time limit (``truncated``) leaves the events of its last steps
+    unknown: the steps with ``k dt > T dt - horizon`` are dropped, as
+    :mod:`hrnav_env.calibration` does. Returns ``(p, y)`` of the kept steps (float, bool).
+    """
+    dt = check_positive(dt, "dt")
+    horizon = check_positive(horizon, "horizon", allow_zero=True)
+    cost = _array("costs", costs, 1)
+    gap = _array("gaps", gaps, 1)
+    n = cost.shape[0]
+    if gap.shape[0] != n + 1:
+        raise ValueError(f"gaps must hold len(costs) + 1 = {n + 1} values (the reset's first); "
+                         f"got {gap.shape[0]}")
+    window = math.ceil(horizon / dt)
+    events = np.array(conflict_event(gap.tolist(), margin, window)[1:], dtype=bool)
+    if check_bool(truncated, "truncated"):
+        t = (np.arange(n) + 1) * dt
+        keep = t <= n * dt - horizon
+        return cost[keep], events[keep]
+    return cost, events
+
+
+def reliability_bins(p, y, n_bins: int = RELIABILITY_BINS) -> dict:
+    """Binned summary of predictions ``p`` in [0, 1] against events ``y``: ``{"count",
+    "sum_predicted", "sum_events"}``, lists of ``n_bins`` entries over equal-width bins
+    (:func:`hrnav_env.calibration.metrics.reliability_table`'s binning). No pairs: zeros."""
+    p = np.asarray(p, dtype=float).reshape(-1)
+    if p.size == 0:
+        return {"count": [0] * n_bins, "sum_predicted": [0.0] * n_bins,
+                "sum_events": [0] * n_bins}
+    t = reliability_table(p, y, n_bins)
+    count = t["count"]
+    return {"count": [int(c) for c in count],
+            "sum_predicted": np.where(count > 0, t["mean_predicted"] * count, 0.0).tolist(),
+            "sum_events": [int(e) for e in t["n_events"]]}
+
+
+def merge_reliability_bins(summaries) -> dict | None:
+    """The bin-wise sum of :func:`reliability_bins` summaries (None entries skipped; None if
+    there is none)."""
+    rows = [s for s in summaries if s is not None]
+    if not rows:
+        return None
+    n_bins = len(rows[0]["count"])
+    if any(len(s[key]) != n_bins for s in rows for key in ("count", "sum_predicted",
+                                                           "sum_events")):
+        raise ValueError("reliability summaries must all have the same number of bins")
+    return {"count": [int(sum(s["count"][b] for s in rows)) for b in range(n_bins)],
+            "sum_predicted": [float(sum(s["sum_predicted"][b] for s in rows))
+                              for b in range(n_bins)],
+            "sum_events": [int(sum(s["sum_events"][b] for s in rows)) for b in range(n_bins)]}
+
+
+def reliability_scores(bins: dict, min_count: int = RELIABILITY_MIN_COUNT) -> dict:
+    """What a binned summary gives: ``steps``, ``base_rate``, ``ece`` (``sum_b |events_b -
+    predicted_b| / N``, the expected calibration error over the non-empty bins),
+    ``max_bin_gap`` (largest ``|observed - mean predicted|`` over bins of at least
+    ``min_count`` steps, NaN if none) and the table (``edges``, ``count``,
+    ``mean_predicted``, ``observed_rate``, Wilson 95 % ``lo``, ``hi``; NaN for empty bins)."""
+    count = np.asarray(bins["count"], dtype=np.int64)
+    sp = np.asarray(bins["sum_predicted"], dtype=float)
+    se = np.asarray(bins["sum_events"], dtype=float)
+    n = int(count.sum())
+    has = count > 0
+    safe = np.where(has, count, 1)
+    lo, hi = wilson_bounds(se, count)
+    table = {"edges": np.arange(len(count) + 1) / len(count), "count": count,
+             "mean_predicted": np.where(has, sp / safe, np.nan),
+             "observed_rate": np.where(has, se / safe, np.nan), "lo": lo, "hi": hi}
+    return {"steps": n,
+            "base_rate": float(se.sum() / n) if n else math.nan,
+            "ece": float(np.abs(se - sp).sum() / n) if n else math.nan,
+            "max_bin_gap": max_bin_gap(table, min_count),
+            "table": table}
+
+
 __all__ = [
     "EPISODE_METRICS",
     "LOW_TTC",
     "PERSONAL_DISTANCE",
+    "RELIABILITY_BINS",
+    "RELIABILITY_MIN_COUNT",
     "RUN_METRICS",
     "backward_velocity",
+    "cost_event_pairs",
     "episode_metrics",
+    "merge_reliability_bins",
+    "reliability_bins",
+    "reliability_scores",
     "robot_velocity",
     "run_metrics",
     "time_to_collision",

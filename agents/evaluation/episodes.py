@@ -37,7 +37,9 @@ class EpisodeResult:
     ``conflict`` is the scenario's conflict flag (``info["scenario"].conflict``: the
     straight paths would meet within the scenario's gap), or None if unknown.
     ``metrics`` holds the social-navigation metrics of the episode
-    (:func:`agents.metrics.episode_metrics`, every episode).
+    (:func:`agents.metrics.episode_metrics`, every episode). ``cost_bins`` is the
+    episode's binned pairs of each step's cost with its realised conflict event
+    (:func:`agents.metrics.cost_event_pairs`, :func:`agents.metrics.reliability_bins`).
     """
 
     seed: int
@@ -56,10 +58,13 @@ class EpisodeResult:
     trajectory: dict | None = field(default=None, repr=False)
     conflict: bool | None = None
     metrics: dict = field(default_factory=dict, repr=False)
+    cost_bins: dict | None = field(default=None, repr=False)
 
     def to_dict(self, trajectory: bool = False) -> dict:
-        """Plain dict (JSON-ready); the trajectory only if asked (as lists)."""
-        d = {k: v for k, v in asdict(self).items() if k != "trajectory"}
+        """Plain dict (JSON-ready); the trajectory only if asked (as lists). ``cost_bins``
+        is left out: a run's summary is the sum over its episodes
+        (:func:`agents.metrics.merge_reliability_bins`)."""
+        d = {k: v for k, v in asdict(self).items() if k not in ("trajectory", "cost_bins")}
         if trajectory and self.trajectory is not None:
             d["trajectory"] = {k: np.asarray(v).tolist() for k, v in self.trajectory.items()}
         return d
@@ -203,65 +208,100 @@ def _pedestrian_states(info) -> tuple[np.ndarray, np.ndarray]:
     return a[:, :2], vel
 
 
+def _scenario(info):
+    """The episode's scenario spec from a reset's ``info`` (a crowd's: the first of its one
+    spec per pedestrian, which all share the robot), or None."""
+    spec = info.get("scenario")
+    if isinstance(spec, (tuple, list)):
+        spec = spec[0] if spec else None
+    return spec
+
+
+class _EpisodeLog:
+    """The per-step record of one episode, fed the single env's info dicts (or a vector
+    env's row for one env, the same keys), and its :class:`EpisodeResult`: one place for
+    what an evaluation records, whichever path runs the episode."""
+
+    def __init__(self, seed: int, info: dict, record: bool, radii):
+        self.seed = seed
+        self.spec = spec = _scenario(info)
+        self.poses = [tuple(info["robot"])]
+        ped_pos, ped_vel = _pedestrian_states(info)
+        self.peds, self.peds_v = [ped_pos], [ped_vel]
+        self.gaps = [float(info["separation"])]
+        self.costs: list[float] = []
+        self.discomfort_steps = self.shield_steps = 0
+        self.collision = self.success = False
+        self.traj = _Recorder(info, spec, radii) if record else None
+
+    def add(self, info: dict, t: float) -> None:
+        """One step's info (``t``: the time after the step, s)."""
+        self.poses.append(tuple(info["robot"]))
+        ped_pos, ped_vel = _pedestrian_states(info)
+        self.peds.append(ped_pos)
+        self.peds_v.append(ped_vel)
+        self.gaps.append(float(info["separation"]))
+        self.costs.append(float(info["cost"]))
+        self.discomfort_steps += int(info["costs"]["discomfort"] > 0.0)
+        sh = info.get("shield")
+        self.shield_steps += int(bool(sh and sh.get("active")))
+        if self.traj is not None:
+            self.traj.add(info, t)
+        self.collision = self.collision or bool(info["collision"])
+        self.success = bool(info["is_success"]) and not self.collision
+
+    def finish(self, info: dict, truncated: bool, dt: float, radii, goal_tolerance: float,
+               risk) -> EpisodeResult:
+        """The episode's result; ``info`` is its last step's, ``risk`` the env's
+        ``config.risk`` (margin and horizon of the cost's realised event)."""
+        steps = len(self.costs)
+        success, collision = self.success, self.collision
+        x, y = self.poses[0][0], self.poses[0][1]
+        path = 0.0
+        for pose in self.poses[1:]:  # in step order, as the distance was travelled
+            path += math.hypot(pose[0] - x, pose[1] - y)
+            x, y = pose[0], pose[1]
+        cost = 0.0
+        for c in self.costs:
+            cost += c
+        goal = getattr(self.spec, "robot_goal", None)
+        nav = nav_metrics.episode_metrics(
+            np.asarray(self.poses)[:, :4], np.asarray(self.peds), self.costs, dt, radii[0],
+            radii[1], goal if goal is not None else self.poses[0][:2], goal_tolerance,
+            success, collision, ped_velocities=np.asarray(self.peds_v))
+        p, y_ev = nav_metrics.cost_event_pairs(self.costs, self.gaps, bool(truncated), dt,
+                                               risk.margin, risk.horizon)
+        return EpisodeResult(
+            seed=self.seed, success=success, collision=collision,
+            timeout=not (success or collision), steps=steps,
+            time_to_goal=steps * dt if success else None,
+            min_separation=float(info["min_separation"]),
+            discomfort_steps=self.discomfort_steps, discomfort=self.discomfort_steps > 0,
+            cost=cost, mean_cost=cost / steps, path_length=path,
+            shield_steps=self.shield_steps,
+            trajectory=self.traj.finish() if self.traj is not None else None,
+            conflict=bool(self.spec.conflict) if hasattr(self.spec, "conflict") else None,
+            metrics=nav, cost_bins=nav_metrics.reliability_bins(p, y_ev),
+        )
+
+
 def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want,
              goal_tolerance: float = 0.0):
     obs, info = env.reset(seed=seed)
-    spec = info.get("scenario")
-    if isinstance(spec, (tuple, list)):  # a crowd: one spec per pedestrian, one robot
-        spec = spec[0] if spec else None
-    record = want(spec)
-    # per-step arrays of every episode, for agents.metrics
-    poses = [tuple(info["robot"])]
-    ped_pos, ped_vel = _pedestrian_states(info)
-    peds, peds_v, costs = [ped_pos], [ped_vel], []
+    log = _EpisodeLog(seed, info, want(_scenario(info)), radii)
     state = None
     episode_start = np.ones((1,), dtype=bool)
-    x, y = info["robot"][0], info["robot"][1]
-    path = 0.0
-    steps = discomfort_steps = shield_steps = 0
-    cost = 0.0
-    collision = success = truncated = False
-    traj = _Recorder(info, spec, radii) if record else None
+    steps = 0
     while True:
         action, state = policy.predict(obs, state=state, episode_start=episode_start,
                                        deterministic=deterministic)
         episode_start = np.zeros((1,), dtype=bool)
         obs, _, terminated, truncated, info = env.step(np.asarray(action).reshape(2))
         steps += 1
-        cost += float(info["cost"])
-        poses.append(tuple(info["robot"]))
-        ped_pos, ped_vel = _pedestrian_states(info)
-        peds.append(ped_pos)
-        peds_v.append(ped_vel)
-        costs.append(float(info["cost"]))
-        discomfort_steps += int(info["costs"]["discomfort"] > 0.0)
-        sh = info.get("shield")
-        shield_steps += int(bool(sh and sh.get("active")))
-        nx, ny = info["robot"][0], info["robot"][1]
-        path += math.hypot(nx - x, ny - y)
-        x, y = nx, ny
-        if traj is not None:
-            traj.add(info, steps * dt)
-        collision = collision or bool(info["collision"])
-        success = bool(info["is_success"]) and not collision
+        log.add(info, steps * dt)
         if terminated or truncated:
             break
-    timeout = not (success or collision)
-    goal = getattr(spec, "robot_goal", None)
-    nav = nav_metrics.episode_metrics(
-        np.asarray(poses)[:, :4], np.asarray(peds), costs, dt, radii[0], radii[1],
-        goal if goal is not None else poses[0][:2], goal_tolerance, success, collision,
-        ped_velocities=np.asarray(peds_v))
-    return EpisodeResult(
-        seed=seed, success=success, collision=collision, timeout=timeout, steps=steps,
-        time_to_goal=steps * dt if success else None,
-        min_separation=float(info["min_separation"]),
-        discomfort_steps=discomfort_steps, discomfort=discomfort_steps > 0,
-        cost=cost, mean_cost=cost / steps, path_length=path, shield_steps=shield_steps,
-        trajectory=traj.finish() if traj is not None else None,
-        conflict=bool(spec.conflict) if hasattr(spec, "conflict") else None,
-        metrics=nav,
-    )
+    return log.finish(info, truncated, dt, radii, goal_tolerance, env.unwrapped.config.risk)
 
 
 class _Recorder:
