@@ -1,6 +1,7 @@
 """Evaluation of hrnav policies: episodes, metrics with CIs, paired tests, report, plots.
 
 Modules by role: :mod:`.episodes` (running episodes, :class:`EpisodeResult`),
+:mod:`.batched` (the same episodes B at a time on the native vector env),
 :mod:`.statistics` (intervals, tests, summaries), :mod:`.report` (several policies on the
 same seeds, the markdown table and the report folder), :mod:`.plots`, :mod:`.sweeps` (over
 heading noise and methods) and :mod:`.cli` (``python -m agents.evaluate``).
@@ -56,6 +57,7 @@ with :func:`agents.ppo.load_model` (``PPO.load`` on the CPU); missing or unloada
 are skipped with a note.
 """
 
+from .batched import AUTO_BATCH, run_episodes_batched
 from .cli import (
     BASELINE_POLICIES,
     DEFAULT_POLICIES,
@@ -87,6 +89,7 @@ from .statistics import (
 from .sweeps import sweep
 
 __all__ = [
+    "AUTO_BATCH",
     "BASELINE_POLICIES",
     "DEFAULT_ENV_ID",
     "DEFAULT_POLICIES",
@@ -112,6 +115,7 @@ __all__ = [
     "plot_tradeoff",
     "plot_trajectories",
     "run_episodes",
+    "run_episodes_batched",
     "save_figure",
     "summarize",
     "sweep",

@@ -92,12 +92,18 @@ def make_env(env_kwargs: dict | None = None, shield: float | None = None,
 
 
 def check_policy_obs(policy, env) -> None:
+    check_obs_shape(policy, env.observation_space.shape)
+
+
+def check_obs_shape(policy, env_shape) -> None:
+    """``ValueError`` unless the policy's observation space (if it has one) has the shape
+    ``env_shape`` of one env's observation."""
     space = getattr(policy, "observation_space", None)
     shape = getattr(space, "shape", None)
-    if shape is not None and tuple(shape) != tuple(env.observation_space.shape):
+    if shape is not None and tuple(shape) != tuple(env_shape):
         raise ValueError(
             f"policy expects observations of shape {tuple(shape)} but the environment gives "
-            f"{tuple(env.observation_space.shape)}; pass the env_kwargs it was trained with "
+            f"{tuple(env_shape)}; pass the env_kwargs it was trained with "
             "(naive: observe_crossing=False, mean-only: crossing_covariance=False)"
         )
 
@@ -124,6 +130,8 @@ def run_episodes(
     trajectories_from: str = "conflict",
     label: str | None = None,
     env_id: str = DEFAULT_ENV_ID,
+    batch: int | str | None = "auto",
+    exact: bool = True,
 ) -> list[EpisodeResult]:
     """Run ``policy`` for ``n_episodes`` episodes, episode ``i`` seeded ``seed_start + i``.
 
@@ -151,6 +159,24 @@ def run_episodes(
         ``name`` or class).
     env_id : str
         The registered env to build (default ``HRCrossing-v0``).
+    batch : "auto", int or None
+        How the episodes run. None: one single env (``gym.make``), episode after episode.
+        An integer in [1, 1024]: the batched path
+        (:func:`agents.evaluation.batched.run_episodes_batched`), ``min(batch,
+        n_episodes)`` episodes at a time on the env's native vector env with the policy
+        called on the whole batch; it needs an env with one (HRCrossing-v0, HRCrowd-v0)
+        and, for a policy with ``set_random_seed`` (SB3), ``deterministic=True``.
+        ``"auto"`` (default): the batched path with
+        :data:`~agents.evaluation.batched.AUTO_BATCH` envs where it repeats the single
+        path bit for bit -- HRCrowd-v0, whose single env is the vector engine at N = 1,
+        with a deterministic policy -- else the single path (HRCrossing-v0's single env is
+        a separate scalar path that agrees with the vector env to about 1e-9 only).
+    exact : bool
+        On the batched path, call policies other than the rule-based baselines one
+        observation at a time (default True): a torch network on a batch rounds
+        differently from one row at a time, so ``exact=False`` (the whole batch in one
+        call, faster) gives an SB3 model's episodes to float32 rounding (equal outcomes
+        in the tests) rather than bit for bit. Ignored on the single path.
     """
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) \
             or n_episodes < 1:
@@ -160,7 +186,34 @@ def run_episodes(
     if trajectories_from not in ("conflict", "first"):
         raise ValueError("trajectories_from must be 'conflict' or 'first'; got "
                          f"{trajectories_from!r}")
+    from hrnav_env.core._checks import check_bool
+
     from ..baselines import Baseline
+    from . import batched as _batched
+
+    exact = check_bool(exact, "exact")
+    sampled = not deterministic and hasattr(policy, "set_random_seed")
+    if isinstance(batch, str) and batch == "auto":
+        batch = (_batched.AUTO_BATCH if not sampled and _batched.engine_view(env_id)
+                 else None)
+    elif batch is not None:
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) \
+                or not 1 <= batch <= _batched.MAX_BATCH:
+            raise ValueError(f"batch must be 'auto', None or an integer in [1, "
+                             f"{_batched.MAX_BATCH}]; got {batch!r}")
+        if sampled:
+            raise ValueError("batch needs deterministic=True for a policy with sampled "
+                             "actions (they would not repeat the single path's); pass "
+                             "batch=None")
+        if not _batched.vector_native(env_id):
+            raise ValueError(f"batch needs an env with hrnav's native vector env "
+                             f"(HRCrossing-v0, HRCrowd-v0); {env_id!r} has none: pass "
+                             "batch=None")
+    if batch is not None:
+        return _batched.run_episodes_batched(
+            policy, env_kwargs, n_episodes, seed_start, deterministic, shield,
+            n_trajectories, progress, trajectories_from, label, env_id, int(batch),
+            exact=bool(exact))
 
     # the rule-based baselines read one pedestrian's entries: a crowd is shown to them as
     # its riskiest pedestrian; learned policies see the env's own observation
