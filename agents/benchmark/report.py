@@ -7,6 +7,15 @@ success, so no time to goal) are left out of that metric and ``n_seeds`` says ho
 remained. Paired comparisons (:data:`PAIRS`): ``a - b`` over the seeds both finished,
 :func:`agents.stats.paired_comparison` (difference of means and of IQMs with bootstrap
 intervals, exact sign-flip p-value).
+
+Cost reliability (:func:`reliability`, :func:`plot_reliability`): each trial stores the
+binned pairs of its evaluation steps' ``info["cost"]`` with the realised conflict event
+(:func:`agents.metrics.cost_event_pairs`: :func:`hrnav_env.safety.risk.conflict_event` on
+the nearest pedestrian's gap; steps within the risk's horizon of a time-limit cut dropped, as
+in the calibration study); the report sums the bins over the seeds per env and variant and
+gives ECE and the largest bin gap over bins of at least
+:data:`agents.metrics.RELIABILITY_MIN_COUNT` steps. Trials written before the bins existed
+have none; a cell without any says "no reliability data".
 """
 
 from __future__ import annotations
@@ -20,7 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from .. import stats
-from ..metrics import RUN_METRICS
+from ..metrics import (
+    RELIABILITY_MIN_COUNT,
+    RUN_METRICS,
+    merge_reliability_bins,
+    reliability_scores,
+)
 from .variants import VARIANTS
 
 #: (metric, column title, scale) of the report's main tables.
@@ -91,6 +105,63 @@ def paired(runs: Sequence[dict], n_boot: int = stats.N_BOOT, seed: int = stats.S
                 res[metric] = stats.paired_comparison(xa, xb, n_boot=n_boot, seed=seed)
             out.setdefault(env_id, {})[f"{a} - {b}"] = {"a": a, "b": b, "metrics": res}
     return out
+
+
+def reliability(records: Sequence[dict]) -> dict:
+    """``{env: {variant: {"bins", "n_seeds", "seeds_without", "steps", "base_rate", "ece",
+    "max_bin_gap"}}}`` from trial records (``env_id``, ``variant``, ``seed`` and, if the
+    trial has it, ``reliability``: :func:`agents.metrics.reliability_bins`). ``bins`` is
+    the sum over the seeds that have one (None, with null scores, when none has)."""
+    cells: dict = {}
+    for r in records:
+        cell = cells.setdefault(r["env_id"], {}).setdefault(r["variant"], {})
+        cell[r["seed"]] = r.get("reliability")
+    out: dict = {}
+    for env_id, by_variant in cells.items():
+        for variant, by_seed in by_variant.items():
+            have = [b for b in by_seed.values() if b is not None]
+            bins = merge_reliability_bins(have)
+            cell = {"bins": bins, "n_seeds": len(have),
+                    "seeds_without": len(by_seed) - len(have)}
+            if bins is None or sum(bins["count"]) == 0:
+                cell.update(steps=0, base_rate=None, ece=None, max_bin_gap=None)
+            else:
+                sc = reliability_scores(bins)
+                cell.update(steps=sc["steps"], base_rate=sc["base_rate"], ece=sc["ece"],
+                            max_bin_gap=(None if math.isnan(sc["max_bin_gap"])
+                                         else sc["max_bin_gap"]))
+            out.setdefault(env_id, {})[variant] = cell
+    return out
+
+
+def _reliability_lines(rel_env: dict | None) -> list[str]:
+    if not rel_env or all(c["bins"] is None for c in rel_env.values()):
+        return ["No reliability data (trials evaluated before the cost's bins were stored)."]
+    lines = ["| variant | scored steps | event rate | ECE | max bin gap | seeds |",
+             "|---|--:|--:|--:|--:|--:|"]
+    for variant in [v for v in VARIANTS if v in rel_env] + \
+            [v for v in rel_env if v not in VARIANTS]:
+        c = rel_env[variant]
+        if c["bins"] is None:
+            lines.append(f"| {variant} | no reliability data | | | | 0 |")
+            continue
+        seeds = f"{c['n_seeds']}" + (f" ({c['seeds_without']} without data)"
+                                     if c["seeds_without"] else "")
+        lines.append(f"| {variant} | {c['steps']} | {_fmt(c['base_rate'], 1.0, 3)} | "
+                     f"{_fmt(c['ece'], 1.0, 3)} | {_fmt(c['max_bin_gap'], 1.0, 3)} | "
+                     f"{seeds} |")
+    return lines
+
+
+def _reliability_note() -> str:
+    return ("Each evaluation step's `info[\"cost\"]` against its realised event "
+            "(`hrnav_env.safety.risk.conflict_event`: the gap to the nearest pedestrian "
+            "below the risk's margin at that step or within its horizon; on a crowd that is "
+            "\"any pedestrian\"), pooled over the seeds in 10 equal bins. Steps within the "
+            "horizon of a time-limit cut are dropped (their event is unknown), as in the "
+            "calibration study. ECE: sum over bins of |events - predicted| / steps; max bin "
+            f"gap: over bins holding at least {RELIABILITY_MIN_COUNT} steps (– if none). "
+            "The policies are the variants' own (reactive), unlike the calibration study's.")
 
 
 # ======================================================================================
@@ -177,6 +248,11 @@ def markdown(results: dict) -> str:
                     md.append(f"| {label} | {titles.get(metric, metric)} | "
                               f"{_diff(c['mean_diff'], sc)} | {_diff(c['iqm_diff'], sc)} | "
                               f"{_p(c['p_value'])} |")
+        if "reliability" in results:
+            md += ["", "### Cost reliability", "", _reliability_note(), "",
+                   *_reliability_lines(results["reliability"].get(env_id))]
+        else:
+            md += ["", "### Cost reliability", "", "No reliability data."]
         if "mean_only - risk_aware" in pairs:
             c = pairs["mean_only - risk_aware"]["metrics"]
             md += ["", "**Mean-only vs covariance-aware** (`mean_only` = `risk_aware` without "
@@ -327,5 +403,64 @@ def plot_tradeoff(aggregate_: dict, path: Path) -> Path | None:
         return save_figure(fig, path)
 
 
+def plot_reliability(rel: dict, path: Path) -> Path | None:
+    """The cost's reliability diagram: one panel per env, a line per variant (observed event
+    rate against mean predicted cost per non-empty bin, pooled over seeds), the diagonal
+    of perfect calibration, and below each panel the steps per bin (log scale). None when no
+    env has reliability data."""
+    import matplotlib as mpl
+
+    from ..evaluation import MARKERS, PALETTE, PLOT_STYLE, new_figure, save_figure
+
+    envs = [e for e in rel if any(c["bins"] is not None and sum(c["bins"]["count"])
+                                  for c in rel[e].values())]
+    if not envs:
+        return None
+    names = [v for v in VARIANTS if any(v in rel[e] for e in envs)]
+    names += [v for e in envs for v in rel[e] if v not in names]
+    with mpl.rc_context(PLOT_STYLE):
+        fig = new_figure(4.4 * len(envs) + 1.8, 5.4)
+        axes = np.asarray(fig.subplots(2, len(envs), squeeze=False, sharex="col",
+                                       gridspec_kw={"height_ratios": (3, 1)}))
+        for j, env_id in enumerate(envs):
+            top, bottom = axes[0, j], axes[1, j]
+            top.plot([0.0, 1.0], [0.0, 1.0], color="0.5", ls="--", lw=1.0,
+                     label="perfect calibration")
+            drawn = [v for v in names if v in rel[env_id] and rel[env_id][v]["bins"]]
+            for i, name in enumerate(names):
+                cell = rel[env_id].get(name)
+                if cell is None or cell["bins"] is None or not sum(cell["bins"]["count"]):
+                    continue
+                t = reliability_scores(cell["bins"])["table"]
+                has = t["count"] > 0
+                color = PALETTE[i % len(PALETTE)]
+                marker = MARKERS[(i + i // len(PALETTE)) % len(MARKERS)]
+                top.plot(t["mean_predicted"][has], t["observed_rate"][has], marker=marker,
+                         ms=4, lw=1.2, color=color, label=name)
+                # side-by-side bars inside each bin, one slot per drawn variant
+                k = drawn.index(name)
+                width = np.diff(t["edges"]) / len(drawn)
+                left = t["edges"][:-1] + k * width
+                bottom.bar(left[has], t["count"][has], width=width[has], align="edge",
+                           color=color, alpha=0.8)
+            top.set_xlim(0.0, 1.0)
+            top.set_ylim(0.0, 1.0)
+            top.set_ylabel("observed conflict rate")
+            top.set_title(f"{env_id}: cost reliability (pooled over seeds)")
+            top.grid(True, color="0.9", lw=0.6)
+            bottom.set_yscale("log")
+            bottom.set_xlabel("mean predicted cost")
+            bottom.set_ylabel("steps per bin")
+            bottom.grid(True, axis="y", color="0.9", lw=0.6)
+        legend: dict = {}  # every variant once, whichever panel draws it
+        for ax in axes[0]:
+            for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+                legend.setdefault(label, handle)
+        handles, labels = list(legend.values()), list(legend)
+        if handles:
+            fig.legend(handles, labels, loc="outside right center", frameon=False)
+        return save_figure(fig, path)
+
+
 __all__ = ["PAIRS", "aggregate", "learning_curve", "markdown", "paired",
-           "plot_learning_curves", "plot_tradeoff"]
+           "plot_learning_curves", "plot_reliability", "plot_tradeoff", "reliability"]

@@ -14,8 +14,9 @@ A *trial* is (env, variant, seed index ``k``). Its work comes in two kinds of jo
   the same episodes (what makes the paired comparisons over seeds valid), and each seed
   its own, so the spread over seeds includes the episode draw. The rule-based variants are
   evaluated per seed too, on that seed's episodes (their spread is the episode draw only).
-  The result goes to ``<out>/trials/<env>/<variant>/seed<k>.json``; a rerun with the same
-  settings skips it.
+  The result goes to ``<out>/trials/<env>/<variant>/seed<k>.json`` (its ``metrics``, and
+  ``reliability``: the cost's binned reliability summary over the trial's steps,
+  :func:`agents.metrics.reliability_bins`); a rerun with the same settings skips it.
 
 All training jobs run before the evaluation jobs, so two trials never train the same model
 at once. ``local`` runs the jobs in this process (``workers=1``) or in a spawned process
@@ -199,7 +200,7 @@ def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print
     from hrnav_env.cli import jsonable
 
     from ..evaluation import run_episodes
-    from ..metrics import run_metrics
+    from ..metrics import merge_reliability_bins, run_metrics
 
     t0 = time.perf_counter()
     head = {"env_id": job["env_id"], "variant": job["variant"], "seed": job["seed"]}
@@ -217,6 +218,8 @@ def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print
                            seed_start=job["seed_start"], shield=job["shield"],
                            env_id=job["env_id"], label=job["variant"])
         metrics = run_metrics([r.metrics for r in res])
+        # the cost against its realised event, summed over the trial's episodes
+        reliability = merge_reliability_bins(r.cost_bins for r in res)
     except Exception as exc:  # one broken trial must not stop the others: recorded
         log(f"[{job['env_id']} {job['variant']} seed {job['seed']}] evaluation failed: "
             f"{type(exc).__name__}: {exc}")
@@ -224,7 +227,8 @@ def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print
                 "traceback": traceback.format_exc(limit=3)}
     rec = {**head, "metrics": metrics, "settings": _fingerprint(job),
            "eval_wall_s": time.perf_counter() - t0,
-           "outcomes": {"collisions": [r.seed for r in res if r.collision]}}
+           "outcomes": {"collisions": [r.seed for r in res if r.collision]},
+           "reliability": reliability}
     path = Path(job["path"])
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
