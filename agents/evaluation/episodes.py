@@ -58,13 +58,14 @@ class EpisodeResult:
     trajectory: dict | None = field(default=None, repr=False)
     conflict: bool | None = None
     metrics: dict = field(default_factory=dict, repr=False)
-    cost_bins: dict | None = field(default=None, repr=False)
+    # Not a dataclass field (no annotation): the episode tables built from the fields
+    # (to_dict, the evaluator's CSV) stay as they were; a run's summary is the sum over its
+    # episodes (agents.metrics.merge_reliability_bins). Set by the evaluator.
+    cost_bins = None
 
     def to_dict(self, trajectory: bool = False) -> dict:
-        """Plain dict (JSON-ready); the trajectory only if asked (as lists). ``cost_bins``
-        is left out: a run's summary is the sum over its episodes
-        (:func:`agents.metrics.merge_reliability_bins`)."""
-        d = {k: v for k, v in asdict(self).items() if k not in ("trajectory", "cost_bins")}
+        """Plain dict (JSON-ready); the trajectory only if asked (as lists)."""
+        d = {k: v for k, v in asdict(self).items() if k != "trajectory"}
         if trajectory and self.trajectory is not None:
             d["trajectory"] = {k: np.asarray(v).tolist() for k, v in self.trajectory.items()}
         return d
@@ -324,7 +325,7 @@ class _EpisodeLog:
             success, collision, ped_velocities=np.asarray(self.peds_v))
         p, y_ev = nav_metrics.cost_event_pairs(self.costs, self.gaps, bool(truncated), dt,
                                                risk.margin, risk.horizon)
-        return EpisodeResult(
+        res = EpisodeResult(
             seed=self.seed, success=success, collision=collision,
             timeout=not (success or collision), steps=steps,
             time_to_goal=steps * dt if success else None,
@@ -334,8 +335,10 @@ class _EpisodeLog:
             shield_steps=self.shield_steps,
             trajectory=self.traj.finish() if self.traj is not None else None,
             conflict=bool(self.spec.conflict) if hasattr(self.spec, "conflict") else None,
-            metrics=nav, cost_bins=nav_metrics.reliability_bins(p, y_ev),
+            metrics=nav,
         )
+        res.cost_bins = nav_metrics.reliability_bins(p, y_ev)
+        return res
 
 
 def _episode(env, policy, seed: int, deterministic: bool, dt: float, radii, want,
