@@ -15,9 +15,10 @@ held-out episodes (:mod:`agents.benchmark.runner`), and writes into ``--out``:
 ``report.md``
     IQM [95 % CI] tables per env and variant, the paired comparisons (the mean-only
     ablation against ``risk_aware`` first) with CIs and p-values, seeds, budgets, wall time.
-``learning_curves.png``, ``tradeoff.png``
+``learning_curves.png``, ``tradeoff.png``, ``reliability.png``
     Training success/collision rate with a band across seeds; collision rate vs time to
-    goal with CIs.
+    goal with CIs; the reliability diagram of ``info["cost"]`` against its event over the
+    evaluation steps (bins summed over seeds; ``results.json["reliability"]``).
 ``trials/``, ``models/``
     One JSON per finished trial and the training runs (resume state).
 
@@ -110,10 +111,11 @@ def run_benchmark(
     evaluated = execute(runner.run_eval_job, todo_eval, "eval")
     failed += [e for e in evaluated if "error" in e]
 
-    runs = []
+    runs, trials = [], []
     for job in eval_jobs:
         rec = runner.finished(job)
         if rec is not None:
+            trials.append(rec)
             runs.append({k: rec[k] for k in ("env_id", "variant", "seed", "metrics")})
     agg = report.aggregate(runs, n_boot=n_boot)
     pairs = report.paired(runs, n_boot=n_boot)
@@ -135,13 +137,16 @@ def run_benchmark(
     results = {"runs": runs, "aggregate": agg, "paired": pairs, "skipped": skipped,
                "failed": [{k: v for k, v in f.items() if k != "traceback"} for f in failed],
                "settings": settings, "plots": {}}
+    results["reliability"] = report.reliability(trials)
     if plots:
         curves: dict = {}
         for job in train_jobs:
             curve = report.learning_curve(Path(job["run_dir"]), job["train"])
             curves.setdefault(job["env_id"], {}).setdefault(job["model"], []).append(curve)
         for name, fn, arg in (("learning_curves.png", report.plot_learning_curves, curves),
-                              ("tradeoff.png", report.plot_tradeoff, agg)):
+                              ("tradeoff.png", report.plot_tradeoff, agg),
+                              ("reliability.png", report.plot_reliability,
+                               results["reliability"])):
             path = fn(arg, out / name)
             if path is not None:
                 results["plots"][name] = str(path)
