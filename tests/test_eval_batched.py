@@ -107,6 +107,29 @@ def test_trajectories_are_the_same_episodes_and_arrays():
                                        err_msg=key)
 
 
+def test_crowd_trajectories_hold_every_pedestrian():
+    kw = dict(n_episodes=3, seed_start=40, n_trajectories=2, env_id="HRCrowd-v0")
+    single = run_episodes(GoToGoal(), batch=None, **kw)
+    vec = run_episodes(GoToGoal(), batch=3, **kw)
+    recorded = [r for r in single if r.trajectory is not None]
+    assert len(recorded) == 2
+    for x, y in zip(single, vec, strict=True):
+        if x.trajectory is None:
+            assert y.trajectory is None
+            continue
+        tr = x.trajectory
+        n = x.steps + 1
+        assert tr["pedestrians"].shape == (n, 5, 4) and tr["ped_goals"].shape == (5, 2)
+        np.testing.assert_array_equal(tr["pedestrian"], tr["pedestrians"][:, 0])
+        np.testing.assert_array_equal(tr["ped_goal"], tr["ped_goals"][0])
+        # pedestrians walk toward their own goals: the goal gap shrinks for the walkers
+        gap = np.linalg.norm(tr["pedestrians"][:, :, :2] - tr["ped_goals"], axis=-1)
+        assert (gap[-1] <= gap[0] + 1e-9).sum() >= 3
+        for key, arr in tr.items():
+            np.testing.assert_array_equal(np.asarray(y.trajectory[key]), np.asarray(arr),
+                                          err_msg=key)
+
+
 def test_auto_batches_the_crowd_only(monkeypatch):
     calls = []
     real = batched.run_episodes_batched

@@ -161,6 +161,38 @@ def test_same_seed_same_stream_across_autoresets():
     assert not np.array_equal(a, c)
 
 
+def _rollout_seeds(seed, n=4, steps=60, env_id="HRCrossing-v0", options=None):
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    max_omega = env.unwrapped.config.robot.max_omega
+    obs, _ = env.reset(seed=seed, options=options)
+    out = [obs]
+    for _ in range(steps):
+        obs, *_ = env.step(_go_to_goal(obs, max_omega))
+        out.append(obs)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("env_id", ["HRCrossing-v0", "HRCrowd-v0"])
+def test_reset_takes_one_seed_per_env_as_sync_vector_env_does(env_id):
+    # a list of seeds is what SyncVectorEnv.reset(seed=[...]) takes; seed s is [s, s+1, ...]
+    np.testing.assert_array_equal(_rollout_seeds([5, 6, 7, 8], env_id=env_id),
+                                  _rollout_seeds(5, env_id=env_id))
+    # env j's episode depends on its own seed only, wherever it sits
+    a = _rollout_seeds([11, 30, 12, 31], env_id=env_id)
+    b = _rollout_seeds([30, 11, 40, 12], env_id=env_id)
+    np.testing.assert_array_equal(a[:, 0], b[:, 1])
+    np.testing.assert_array_equal(a[:, 2], b[:, 3])
+    env = _vec(3)
+    for bad, match in (([1, 2], "one entry per reset env"), ([1, -2, 3], r"seed\[1\]"),
+                       ("7", "seed must be None"), (True, "seed must be None")):
+        with pytest.raises(ValueError, match=match):
+            env.reset(seed=bad)
+    # with a reset mask the list holds one seed per masked env, in env order
+    env.reset(seed=0)
+    _, info = env.reset(seed=[9, None], options={"reset_mask": np.array([True, False, True])})
+    assert info["_scenario"].tolist() == [True, False, True]
+
+
 def test_partial_reset_with_reset_mask_touches_only_those_envs():
     env = _vec(4)
     obs, _ = env.reset(seed=2)

@@ -34,6 +34,9 @@ class EpisodeResult:
     ``ped_estimate`` (tracked x, y, heading, speed), ``crossing_mean`` (n, 2),
     ``crossing_cov`` (n, 2, 2), ``crossing_valid`` (n,), ``cost`` (n,), ``shield_active``
     (n,), plus ``robot_goal``, ``ped_goal`` (x, y), ``robot_radius``, ``ped_radius`` (m).
+    On a crowd (HRCrowd-v0) ``pedestrian``, ``ped_estimate`` and ``ped_goal`` are those of
+    pedestrian 0, ``crossing_*`` the riskiest pedestrian's (the env's ``info["crossing"]``),
+    and ``pedestrians`` (n, K, 4) and ``ped_goals`` (K, 2) hold every pedestrian.
     ``conflict`` is the scenario's conflict flag (``info["scenario"].conflict``: the
     straight paths would meet within the scenario's gap), or None if unknown.
     ``metrics`` holds the social-navigation metrics of the episode
@@ -372,6 +375,12 @@ class _Recorder:
             "ped_goal": tuple(getattr(spec, "ped_goal", (math.nan, math.nan))),
             "robot_radius": radii[0], "ped_radius": radii[1],
         }
+        # a crowd's info holds (K, ...) arrays under "pedestrians" instead of "pedestrian"
+        self.crowd = "pedestrian" not in info
+        if self.crowd:
+            self.rows["pedestrians"] = []
+            specs = info.get("scenario") or ()
+            self.static["ped_goals"] = np.asarray([s.ped_goal for s in specs], dtype=float)
         self.add(info, 0.0)
 
     def add(self, info, t):
@@ -379,8 +388,14 @@ class _Recorder:
         cr = info["crossing"]
         r["t"].append(t)
         r["robot"].append(tuple(info["robot"]))
-        r["pedestrian"].append(tuple(info["pedestrian"]["true"]))
-        r["ped_estimate"].append(tuple(info["pedestrian"]["estimate"]))
+        if self.crowd:
+            peds = info["pedestrians"]
+            r["pedestrians"].append(np.asarray(peds["true"], dtype=float))
+            r["pedestrian"].append(tuple(peds["true"][0]))
+            r["ped_estimate"].append(tuple(peds["estimate"][0]))
+        else:
+            r["pedestrian"].append(tuple(info["pedestrian"]["true"]))
+            r["ped_estimate"].append(tuple(info["pedestrian"]["estimate"]))
         r["crossing_mean"].append(tuple(cr["mean"]))
         r["crossing_cov"].append(np.asarray(cr["cov"], dtype=float))
         r["crossing_valid"].append(bool(cr["valid"]))

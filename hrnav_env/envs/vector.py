@@ -80,7 +80,7 @@ from ..safety.risk import (
     conflict_risk_batch,
     robot_arrival_batch,
 )
-from ..world.batch import MAX_ENVS, BatchWorld
+from ..world.batch import MAX_ENVS, BatchWorld, reset_seeds
 from .config import HRCrossingConfig
 from .observation import crossing_features_batch, observation_names
 from .reward import step_reward, zero_terms
@@ -166,11 +166,21 @@ class HRCrossingVectorEnv(VectorEnv):
         self._ped_cov = np.zeros((m, 3, 3))
 
     # -- Gymnasium API ----------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict | None = None):
+        """Start new episodes in every env, or in those of ``options["reset_mask"]``.
+
+        ``seed``: None, one integer ``s`` (the reset envs get ``s, s + 1, ...``) or a list
+        with one seed (int >= 0 or None) per reset env, as ``SyncVectorEnv`` takes; env
+        ``j`` seeded with ``s_j`` runs the episode a single env reset with ``s_j`` runs.
+        """
         scenario, mask = self._options(options)
-        super().reset(seed=seed)
         ids = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
-        specs = self.world.reset(ids, seeds=seed, scenario=scenario)
+        seeds = reset_seeds(seed, len(ids), "seed")
+        # the base class seeds its own generator from one integer only
+        super().reset(seed=seed if seed is None or isinstance(seed, (int, np.integer))
+                      else next((s for s in seeds if s is not None), None))
+        specs = self.world.reset(ids, seeds=seeds, scenario=scenario)
         self._start(ids, specs)
         obs = self._observe()
         info = self._info(self._zero_terms(), np.ones(self.num_envs, bool), reset=True)

@@ -28,7 +28,7 @@ from .pedestrians import (
     make_model,
 )
 from .state import PedestrianState, RobotState
-from .world import MAX_PEDS, BatchWorld
+from .world import MAX_PEDS, BatchWorld, reset_seeds
 
 __all__ = [
     "MAX_ENVS",
@@ -44,6 +44,7 @@ __all__ = [
     "TileLayout",
     "crowd_push",
     "make_model",
+    "reset_seeds",
     "sample_crowd",
     "tile_pitch",
 ]

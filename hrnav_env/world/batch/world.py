@@ -71,6 +71,25 @@ def wrap(a: np.ndarray) -> np.ndarray:
     return np.where(r < -_PI, r + _TWO_PI, r)
 
 
+def reset_seeds(seeds, count: int, name: str = "seeds") -> list:
+    """One seed (int >= 0 or None) per reset env from ``seeds``: None (all None), one
+    integer ``s`` (``s, s + 1, ...``: Gymnasium's rule) or a sequence of ``count`` entries.
+    Anything else is a ``ValueError`` naming ``name``."""
+    if seeds is None:
+        return [None] * count
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, (bool, np.bool_)):
+        base = check_integer(seeds, name, 0)
+        return [base + j for j in range(count)]
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray):
+        raise ValueError(f"{name} must be None, an integer >= 0 or a sequence of {count} "
+                         f"integers >= 0 or None; got {show(seeds)}")
+    if len(seeds) != count:
+        raise ValueError(f"{name} must have one entry per reset env ({count}); got "
+                         f"{len(seeds)}")
+    return [None if s is None else check_integer(s, f"{name}[{j}]", 0)
+            for j, s in enumerate(seeds)]
+
+
 class BatchWorld:
     """``n_envs`` worlds with ``n_peds`` pedestrians each, in one pymunk space.
 
@@ -220,20 +239,7 @@ class BatchWorld:
         return ids.astype(np.int64)
 
     def _seeds(self, seeds, count: int) -> list:
-        if seeds is None:
-            return [None] * count
-        if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, (bool, np.bool_)):
-            # one integer seeds the reset envs with seed, seed + 1, ... (Gymnasium's rule)
-            base = check_integer(seeds, "seeds", 0)
-            return [base + j for j in range(count)]
-        if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray):
-            raise ValueError(f"seeds must be None, an integer >= 0 or a sequence of {count} "
-                             f"integers >= 0 or None; got {show(seeds)}")
-        if len(seeds) != count:
-            raise ValueError(f"seeds must have one entry per reset env ({count}); got "
-                             f"{len(seeds)}")
-        return [None if s is None else check_integer(s, f"seeds[{j}]", 0)
-                for j, s in enumerate(seeds)]
+        return reset_seeds(seeds, count)
 
     def reset(self, env_ids=None, seeds=None, scenario: str | None = None
               ) -> list[tuple[ScenarioSpec, ...]]:
