@@ -296,6 +296,57 @@ class HRCrossingConfig:
         """Plain nested dict (for saving the resolved config with a run)."""
         return dataclasses.asdict(self)
 
+    def step_scalars(self) -> StepScalars:
+        """The scalars both envs' steps use, derived from this config once."""
+        r, ped, obs = self.robot, self.pedestrian, self.observation
+        sh, sp = self.sensor.heading_std, self.sensor.position_std
+        return StepScalars(
+            odom_var=(r.odom_heading_std ** 2, r.odom_position_std ** 2),
+            radius_sum=r.radius + ped.radius,
+            inv_d=1.0 / obs.distance_scale,
+            inv_t=1.0 / obs.time_scale,
+            inv_v=1.0 / (r.max_v + ped.speed_range[1]),
+            unicycle=self.action_mode == "unicycle",
+            walk=(ped.heading_std, ped.heading_tau),
+            sensor_var=(sh * sh, sp * sp, sp * sp),
+            v0_prior=0.5 * sum(ped.speed_range),
+        )
+
+
+@dataclass(frozen=True)
+class StepScalars:
+    """Scalars derived from an :class:`HRCrossingConfig`, shared by the single and the
+    vector env so that each is computed in one place.
+
+    Attributes
+    ----------
+    odom_var : (float, float)
+        The robot's odometry variances: heading (rad^2) and position (m^2) per step.
+    radius_sum : float
+        Robot plus pedestrian radius (m): the centre distance of touching bodies.
+    inv_d, inv_t, inv_v : float
+        The observation's scales inverted: 1 / distance_scale, 1 / time_scale and
+        1 / (robot max_v + the pedestrian's top speed).
+    unicycle : bool
+        ``action_mode == "unicycle"`` (else wheel speeds).
+    walk : (float, float)
+        The pedestrian's heading walk: std (rad) and correlation time (s).
+    sensor_var : (float, float, float)
+        The pedestrian sensor's variances of heading, x and y.
+    v0_prior : float
+        The tracker's prior speed (m/s): the middle of the pedestrian speed range.
+    """
+
+    odom_var: tuple[float, float]
+    radius_sum: float
+    inv_d: float
+    inv_t: float
+    inv_v: float
+    unicycle: bool
+    walk: tuple[float, float]
+    sensor_var: tuple[float, float, float]
+    v0_prior: float
+
 
 #: Default scenario of HRCrowd-v0: CrowdNav's circle crossing.
 CROWD_SCENARIO = "circle_crossing"

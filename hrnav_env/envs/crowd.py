@@ -139,7 +139,7 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
             feats = crossing_features_batch(
                 s["valid"], s["xc"], s["yc"], s["pxx"], s["pxy"], s["pyy"], s["s_r"],
                 s["s_h"], s["t_r"], s["t_h"], s["risk"], s["xr"], s["yr"], cr, sr,
-                self._inv_d, self._inv_t, oc.std_scale, oc.crossing_covariance)
+                self._k.inv_d, self._k.inv_t, oc.std_scale, oc.crossing_covariance)
             rows = np.concatenate([rows, feats], axis=-1)
         rows = rows.reshape(n, k, -1)
 
@@ -178,7 +178,7 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
                 "risk": risk.copy(),
                 "collision": collided.astype(np.float64),
                 "discomfort": np.where(
-                    (sep_k + self._radius_sum < self.config.discomfort_distance).any(axis=1),
+                    (sep_k + self._k.radius_sum < self.config.discomfort_distance).any(axis=1),
                     1.0, 0.0),
             },
             "rewards": terms,

@@ -106,18 +106,11 @@ class HRCrossingEnv(gym.Env):
         self._estimator = crossing_estimator(est.uncertainty, **est.method_params)
         self._tracker = tracker_from_config(cfg)
         r = cfg.robot
-        self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
-        self._radius_sum = r.radius + cfg.pedestrian.radius
-        self._inv_d = 1.0 / obs_cfg.distance_scale
-        self._inv_t = 1.0 / obs_cfg.time_scale
-        self._inv_v = 1.0 / (r.max_v + cfg.pedestrian.speed_range[1])
-        self._unicycle = cfg.action_mode == "unicycle"
+        self._k = cfg.step_scalars()
         self._max_v, self._max_omega = r.max_v, r.max_omega
         self._max_wheel, self._goal_tol = r.max_wheel_speed, r.goal_tolerance
         self._v_min = cfg.risk.v_min
         self._accel = r.max_wheel_accel
-        ped = cfg.pedestrian
-        self._walk = (ped.heading_std, ped.heading_tau)
         self._discomfort = cfg.discomfort_distance
         self._min_ped_speed = est.min_speed
         self._renderer = None
@@ -126,9 +119,9 @@ class HRCrossingEnv(gym.Env):
         self._trail_h: list = []
         # -1 until the first reset(): step() refuses to run on a never-reset episode
         self._steps = -1
-        sh, sp = cfg.sensor.heading_std, cfg.sensor.position_std
+        sh2, sp2, _ = self._k.sensor_var
         # the untracked pedestrian's (phi, x, y) covariance: the sensor's, every step
-        self._sensor_cov = ((sh * sh, 0.0, 0.0), (0.0, sp * sp, 0.0), (0.0, 0.0, sp * sp))
+        self._sensor_cov = ((sh2, 0.0, 0.0), (0.0, sp2, 0.0), (0.0, 0.0, sp2))
 
     # -- Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -171,7 +164,7 @@ class HRCrossingEnv(gym.Env):
             raise ResetNeeded("call reset() before step(): the episode has not started")
         a0, a1 = self._action(action)
         w = self.world
-        if self._unicycle:
+        if self._k.unicycle:
             self._v_cmd = self._max_v * 0.5 * (a0 + 1.0)
             w.step(self._v_cmd, self._max_omega * a1)
         else:
@@ -243,9 +236,9 @@ class HRCrossingEnv(gym.Env):
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
                                           risk_cfg.parallel_sin, trig), risk_cfg.horizon)
         self._ped_cov = ph
-        hv0, pv = self._odom_var
-        hv, phh_var = grown_heading_variances(t_look, hv0, ph[0][0], self._walk[0],
-                                              self._walk[1], risk_cfg.robot_heading_rate)
+        hv0, pv = self._k.odom_var
+        hv, phh_var = grown_heading_variances(t_look, hv0, ph[0][0], self._k.walk[0],
+                                              self._k.walk[1], risk_cfg.robot_heading_rate)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
         res = CrossingState._make(self._estimator.scalar(m, hv, pv, ph, trig))
@@ -272,16 +265,16 @@ class HRCrossingEnv(gym.Env):
         phr, xr, yr = self._est_robot
         phh, xh, yh, vh = self._est_ped
         c = self._crossing
-        hv, pv = self._odom_var
+        hv, pv = self._k.odom_var
         return conflict_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, hv, pv, phh, xh,
                              yh, self._ped_cov, self._v_robot, v_cmd, vh, self._var_v_ped,
-                             self._radius_sum, self._accel, self._min_ped_speed,
-                             self._walk[0], self._walk[1], self.config.risk)
+                             self._k.radius_sum, self._accel, self._min_ped_speed,
+                             self._k.walk[0], self._k.walk[1], self.config.risk)
 
     def estimate(self) -> StepEstimate:
         """What the robot knows this step, named (:class:`StepEstimate`)."""
         phh, xh, yh, vh = self._est_ped
-        return StepEstimate(self._est_robot, self._v_robot, self._v_cmd, self._odom_var,
+        return StepEstimate(self._est_robot, self._v_robot, self._v_cmd, self._k.odom_var,
                             (phh, xh, yh), vh, self._var_v_ped, self._ped_cov,
                             self._lookahead, self._crossing, self._conflict)
 
@@ -290,7 +283,7 @@ class HRCrossingEnv(gym.Env):
         phr, xr, yr = self._est_robot
         phh, xh, yh, vh = self._est_ped
         c, s = math.cos(phr), math.sin(phr)
-        inv_d = self._inv_d
+        inv_d = self._k.inv_d
         gx, gy = self._goal[0] - xr, self._goal[1] - yr
         gd = math.hypot(gx, gy)
         if gd > 1e-9:
@@ -301,7 +294,7 @@ class HRCrossingEnv(gym.Env):
         v = w.robot_v
         rvx = vh * math.cos(phh) - v * c
         rvy = vh * math.sin(phh) - v * s
-        inv_v = self._inv_v
+        inv_v = self._k.inv_v
         vals = [
             gd * inv_d, gc, gs, v / self._max_v, w.robot_omega / self._max_omega,
             (c * dx + s * dy) * inv_d, (-s * dx + c * dy) * inv_d,
@@ -312,7 +305,7 @@ class HRCrossingEnv(gym.Env):
             xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._crossing
             t_r, t_h = self._t_cross
             vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h,
-                                      self._risk, xr, yr, c, s, inv_d, self._inv_t,
+                                      self._risk, xr, yr, c, s, inv_d, self._k.inv_t,
                                       oc.std_scale, oc.crossing_covariance)
         obs = np.array(vals, dtype=np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
@@ -331,7 +324,7 @@ class HRCrossingEnv(gym.Env):
             "costs": {
                 "risk": risk,
                 "collision": 1.0 if collided else 0.0,
-                "discomfort": 1.0 if sep + self._radius_sum < self._discomfort else 0.0,
+                "discomfort": 1.0 if sep + self._k.radius_sum < self._discomfort else 0.0,
             },
             "rewards": terms,
             "is_success": self._success,

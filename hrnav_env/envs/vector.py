@@ -138,17 +138,8 @@ class HRCrossingVectorEnv(VectorEnv):
         est = cfg.estimator
         self._estimator = crossing_estimator(est.uncertainty, **est.method_params)
         self._tracker = tracker_from_config(cfg)
-        r = cfg.robot
-        self._odom_var = (r.odom_heading_std ** 2, r.odom_position_std ** 2)
-        self._radius_sum = r.radius + cfg.pedestrian.radius
-        self._inv_d = 1.0 / obs_cfg.distance_scale
-        self._inv_t = 1.0 / obs_cfg.time_scale
-        self._inv_v = 1.0 / (r.max_v + cfg.pedestrian.speed_range[1])
-        self._unicycle = cfg.action_mode == "unicycle"
-        self._walk = (cfg.pedestrian.heading_std, cfg.pedestrian.heading_tau)
-        sh, sp = cfg.sensor.heading_std, cfg.sensor.position_std
-        self._sensor_cov = np.diag([sh * sh, sp * sp, sp * sp])
-        self._v0_prior = 0.5 * sum(cfg.pedestrian.speed_range)
+        self._k = cfg.step_scalars()
+        self._sensor_cov = np.diag(self._k.sensor_var)
 
         m = n * k
         self._steps = np.full(n, -1, dtype=np.int64)  # -1: never reset
@@ -200,7 +191,7 @@ class HRCrossingVectorEnv(VectorEnv):
                               "it with reset(options={'reset_mask': mask}) before step()")
         a = self.check_actions(actions)
         w, rc = self.world, self.config.robot
-        if self._unicycle:
+        if self._k.unicycle:
             self._v_cmd = rc.max_v * 0.5 * (a[:, 0] + 1.0)
             w.step(self._v_cmd, rc.max_omega * a[:, 1])
         else:
@@ -345,9 +336,9 @@ class HRCrossingVectorEnv(VectorEnv):
     def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
         t, m = self._tracker, self.num_envs * self.n_peds
         if len(rows) == m:
-            t.initialize(z, v0=self._v0_prior)
+            t.initialize(z, v0=self._k.v0_prior)
         else:  # restart only ``rows``; the running envs' estimates keep every bit
-            t.reinitialize(rows, z, v0=self._v0_prior)
+            t.reinitialize(rows, z, v0=self._k.v0_prior)
 
     def _sense(self, ids: np.ndarray | None) -> None:
         """HRCrossingEnv._sense for the envs ``ids`` (None: all), drawing sensor noise
@@ -379,9 +370,9 @@ class HRCrossingVectorEnv(VectorEnv):
                                                        rk.parallel_sin), rk.horizon)
         else:
             t_look = np.zeros(len(phr))
-        hv0, pv = self._odom_var
-        hv, phh_var = grown_heading_variances_batch(t_look, hv0, ph[:, 0, 0], self._walk[0],
-                                                    self._walk[1], rk.robot_heading_rate)
+        hv0, pv = self._k.odom_var
+        hv, phh_var = grown_heading_variances_batch(t_look, hv0, ph[:, 0, 0], self._k.walk[0],
+                                                    self._k.walk[1], rk.robot_heading_rate)
         # 6-input covariance (phi_R, phi_H, x_R, y_R, x_H, y_H): robot odometry and the
         # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
         C = np.zeros((len(phr), 6, 6))
@@ -420,13 +411,13 @@ class HRCrossingVectorEnv(VectorEnv):
         s, cfg = self._s, self.config
         phr, xr, yr = s["phr"][pick], s["xr"][pick], s["yr"][pick]
         phh, xh, yh, vh = s["phh"][pick], s["xh"][pick], s["yh"][pick], s["vh"][pick]
-        hv0, pv = self._odom_var
+        hv0, pv = self._k.odom_var
         return conflict_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
                                    s["pxy"][pick], s["pyy"][pick], phr, xr, yr, hv0, pv, phh,
                                    xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
-                                   s["var_v"][pick], self._radius_sum,
+                                   s["var_v"][pick], self._k.radius_sum,
                                    cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
-                                   self._walk[0], self._walk[1], cfg.risk)
+                                   self._k.walk[0], self._k.walk[1], cfg.risk)
 
     def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded
@@ -485,13 +476,13 @@ class HRCrossingVectorEnv(VectorEnv):
         with np.errstate(divide="ignore", invalid="ignore"):
             gc = np.where(far, (c * gx + sn * gy) / gd, 1.0)
             gs = np.where(far, (-sn * gx + c * gy) / gd, 0.0)
-        return c, sn, [gd * self._inv_d, gc, gs, R.v / rc.max_v, R.omega / rc.max_omega]
+        return c, sn, [gd * self._k.inv_d, gc, gs, R.v / rc.max_v, R.omega / rc.max_omega]
 
     def _pedestrian_block(self, c, sn, v, pick=slice(None)) -> list[np.ndarray]:
         """Observation entries 5-8 of the pedestrian rows ``pick``: tracked position and
         velocity relative to the robot, in the robot frame (``c, sn``: its heading's cos
         and sin, ``v`` its speed, one per row)."""
-        s, inv_d, inv_v = self._s, self._inv_d, self._inv_v
+        s, inv_d, inv_v = self._s, self._k.inv_d, self._k.inv_v
         xr, yr = s["xr"][pick], s["yr"][pick]
         phh, vh = s["phh"][pick], s["vh"][pick]
         dx, dy = s["xh"][pick] - xr, s["yh"][pick] - yr
@@ -512,7 +503,7 @@ class HRCrossingVectorEnv(VectorEnv):
                 s["valid"][first], s["xc"][first], s["yc"][first], s["pxx"][first],
                 s["pxy"][first], s["pyy"][first], s["s_r"][first], s["s_h"][first],
                 s["t_r"][first], s["t_h"][first], self._env_risk(), s["xr"][first],
-                s["yr"][first], c, sn, self._inv_d, self._inv_t, oc.std_scale,
+                s["yr"][first], c, sn, self._k.inv_d, self._k.inv_t, oc.std_scale,
                 oc.crossing_covariance)
             obs = np.concatenate([obs, feats], axis=-1)
         obs = obs.astype(np.float32)
@@ -537,7 +528,7 @@ class HRCrossingVectorEnv(VectorEnv):
             "costs": {
                 "risk": risk.copy(),
                 "collision": collided.astype(np.float64),
-                "discomfort": np.where(sep + self._radius_sum < self.config.discomfort_distance,
+                "discomfort": np.where(sep + self._k.radius_sum < self.config.discomfort_distance,
                                        1.0, 0.0),
             },
             "rewards": terms,
