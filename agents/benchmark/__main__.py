@@ -90,8 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int_at_least(1, 64), default=1,
                    help="torch threads per trial (default 1)")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--address", default=None, help="ray: address of a running cluster")
-    p.add_argument("--storage", default=None, help="ray: Tune storage path")
+    p.add_argument("--address", default=None,
+                   help="ray: join the running cluster at this address (host:port, "
+                        "ray://host:port or auto; default: start a local Ray instance)")
+    p.add_argument("--storage", default=None,
+                   help="ray: Tune's storage path, a folder or a URI (default ~/ray_results);"
+                        " the trials' results go to --out either way")
     p.add_argument("--n-boot", type=int_at_least(100), default=2000,
                    help="bootstrap resamples of the CIs (default 2000)")
     p.add_argument("--config", type=Path, default=None,
@@ -114,6 +118,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "project's ray extra)")
     try:
         check_output_dir(args.out, "--out")
+        if args.backend == "ray":
+            from .runner import connect_ray, ray_storage
+
+            ray_storage(args.storage, "--storage")
+            # last: it starts (or joins) Ray, which run_benchmark then uses
+            connect_ray(args.address, args.threads, "--address", "--threads")
     except ValueError as exc:
         parser.error(str(exc))
     from ..ppo import TrainingError, TrainingInterrupted, load_config

@@ -19,14 +19,18 @@ A *trial* is (env, variant, seed index ``k``). Its work comes in two kinds of jo
 
 All training jobs run before the evaluation jobs, so two trials never train the same model
 at once. ``local`` runs the jobs in this process (``workers=1``) or in a spawned process
-pool; ``ray`` submits the same jobs to Ray Tune (one CPU per job). Each job pins torch to
-``threads`` threads (and ``OMP_NUM_THREADS``) before torch is imported.
+pool; ``ray`` submits the same jobs to Ray Tune (:func:`run_ray`: ``threads`` CPUs per job,
+the same records and files). Each job pins torch to ``threads`` threads (and
+``OMP_NUM_THREADS``) before torch is imported.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sys
+import tempfile
 import time
 import traceback
 from collections.abc import Callable
@@ -68,8 +72,6 @@ def pin_threads(threads: int = 1) -> None:
     """Limit BLAS/OpenMP and torch to ``threads`` threads in this process."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[var] = str(threads)
-    import sys
-
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(int(threads))
 
@@ -261,41 +263,200 @@ def ray_available() -> bool:
         and importlib.util.find_spec("ray.tune") is not None
 
 
-def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, threads: int,
-            name: str) -> list[dict]:
-    """Run the jobs as Ray Tune trials (one CPU each): a grid over the job list.
+#: Seconds :func:`connect_ray` waits for a TCP connection to ``address`` before giving up;
+#: ``ray.init`` itself retries an unreachable cluster for minutes.
+RAY_CONNECT_TIMEOUT_S = 5.0
+#: Keys of a job (see :func:`plan`) that hold paths: made absolute before a job goes to Ray,
+#: whose trials run in a folder of their own (Tune's ``RAY_CHDIR_TO_TRIAL_DIR``).
+PATH_KEYS = ("path", "run_dir", "model_path")
 
-    The jobs write their results under the benchmark's out folder as in the local backend
-    (the folder must be reachable from every node); Tune's own records go to ``storage``.
+
+def _cluster_endpoint(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of a ``host:port`` or ``ray://host:port`` address; ``None`` for the
+    addresses Ray resolves itself (``auto``, ``local``)."""
+    text = address.strip()
+    if text in ("auto", "local"):
+        return None
+    if "://" in text:
+        scheme, _, text = text.partition("://")
+        if scheme != "ray":
+            raise ValueError(f"unsupported scheme {scheme!r}; give host:port, "
+                             "ray://host:port or auto")
+    host, sep, port = text.rstrip("/").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError("expected host:port (e.g. 10.0.0.5:6379), ray://host:port or auto")
+    return host.strip("[]"), int(port)
+
+
+@contextlib.contextmanager
+def _fd2_to(file):
+    """Point file descriptor 2 (native code's stderr) at ``file`` inside the block
+    (``None``: leave it alone)."""
+    if file is None:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    os.dup2(file.fileno(), 2)
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def connect_ray(address: str | None = None, threads: int = 1, option: str = "address",
+                threads_option: str = "threads", timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Join the Ray cluster at ``address``, or start a local instance when it is ``None``.
+
+    Raises ``ValueError`` naming ``option`` when the cluster cannot be reached (a plain TCP
+    probe first, so that a wrong address fails in seconds, not after Ray's minutes of
+    retries), and, naming ``threads_option``, when a local instance has fewer CPUs than
+    ``threads``: a trial asks for ``threads`` CPUs and would wait forever. (A cluster that
+    was joined may autoscale, so its current size is not checked.) Does nothing if Ray is
+    initialised already.
+    """
+    import logging
+
+    import ray
+
+    if ray.is_initialized():
+        return
+    if address is not None:
+        import socket
+
+        try:
+            endpoint = _cluster_endpoint(address)
+        except ValueError as exc:
+            raise ValueError(f"{option}: {address!r}: {exc}") from None
+        if endpoint is not None:
+            try:
+                socket.create_connection(endpoint, timeout=timeout).close()
+            except OSError as exc:
+                raise ValueError(f"{option}: no Ray cluster reachable at {address} "
+                                 f"({exc.strerror or exc})") from None
+    with tempfile.TemporaryFile(mode="w+") as native_log:
+        try:
+            # Ray's C++ client logs every failed attempt to join to file descriptor 2 (a
+            # line a second): held back, so that a failure is one line; replayed otherwise.
+            # Only when joining: a local start spawns Ray's processes, which must not
+            # inherit the temporary file.
+            with _fd2_to(native_log if address is not None else None):
+                ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            text = str(exc).strip()
+            first = text.splitlines()[0] if text else type(exc).__name__
+            raise ValueError(f"{option}: cannot join the Ray cluster at {address}: "
+                             f"{first}") from None
+        native_log.seek(0)
+        sys.stderr.write(native_log.read())
+    if address is None:
+        cpus = ray.cluster_resources().get("CPU", 0)
+        if cpus < threads:
+            ray.shutdown()
+            raise ValueError(f"{threads_option}: each trial asks for {threads} CPUs but the local "
+                             f"Ray instance has {cpus:g}; give at most {cpus:g}")
+
+
+def ray_storage(storage: str | None, option: str = "storage") -> str | None:
+    """Tune's storage path: a URI (``s3://...``) as given, a local folder checked with
+    :func:`hrnav_env.cli.check_output_dir` and made absolute (Tune rejects relative ones);
+    ``None`` keeps Tune's default, ``~/ray_results``."""
+    if storage is None or "://" in storage:
+        return storage
+    from hrnav_env.cli import check_output_dir
+
+    return str(check_output_dir(Path(storage).expanduser(), option).absolute())
+
+
+def _ray_trainable(config: dict, fn: Callable, threads: int) -> dict:
+    """One Tune trial: runs ``fn`` on ``config["job"]`` in this worker.
+
+    The job's log lines and the worker's thread settings travel back with the record, for
+    the driver to print (Tune workers' output is not forwarded) and to check the pinning.
+    """
+    pin_threads(threads)
+    lines: list[str] = []
+    rec = fn(config["job"], threads, lines.append)
+    torch = sys.modules.get("torch")
+    try:
+        import ray
+
+        cpus = ray.get_runtime_context().get_assigned_resources().get("CPU")
+    except Exception:  # an info field only: never fail a finished job over it
+        cpus = None
+    worker = {"torch_threads": torch.get_num_threads() if torch is not None else None,
+              "omp_num_threads": os.environ.get("OMP_NUM_THREADS"), "cpus": cpus,
+              "pid": os.getpid()}
+    return {"record": json.dumps({**rec, "worker": worker}), "log": json.dumps(lines)}
+
+
+def _make_log_callback(log: Callable[[str], None]):
+    """A Tune callback printing each finished trial's log lines in the driver."""
+    from ray import tune
+
+    class _LogLines(tune.Callback):
+        def on_trial_result(self, iteration, trials, trial, result, **info):
+            for line in json.loads(result.get("log", "[]")):
+                log(line)
+
+        def on_trial_error(self, iteration, trials, trial, **info):
+            job = trial.config.get("job", {})
+            log(f"[{job.get('env_id')} {job.get('model', job.get('variant'))} seed "
+                f"{job.get('seed')}] ray trial failed: {trial.error_file or 'see Tune log'}")
+
+    return _LogLines()
+
+
+def _job_head(job: dict) -> dict:
+    """The identity of a job as the records of its kind carry it."""
+    keys = ("env_id", "model", "seed") if "model" in job else ("env_id", "variant", "seed")
+    return {k: job[k] for k in keys}
+
+
+def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, threads: int,
+            name: str, log: Callable[[str], None] = print) -> list[dict]:
+    """Run ``fn(job, threads, log)`` for every job as a Ray Tune trial of ``threads`` CPUs.
+
+    A grid over the job list, in the job list's order. The jobs write their results under
+    the benchmark's out folder as in the local backend (their paths are made absolute; on a
+    multi-node cluster the folder must be reachable from every node at the same path);
+    Tune's own records go to ``storage``/``name``. Returns one record per job (``"error"``
+    for a trial that raised); a Tune run stopped early (Ctrl-C, SIGUSR1) raises
+    ``KeyboardInterrupt`` after Tune has stopped its trials, as the local backend does.
     """
     if not jobs:
         return []
-    import ray
+    connect_ray(address, threads)
     from ray import tune
 
-    if not ray.is_initialized():
-        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-
-    def trainable(config):
-        return {"record": json.dumps(fn(config["job"], threads, lambda msg: None))}
-
-    run_config_cls = getattr(tune, "RunConfig", None)
-    if run_config_cls is None:  # Ray < 2.8
-        from ray.air import RunConfig as run_config_cls
+    jobs = [{**job, **{k: str(Path(job[k]).absolute()) for k in PATH_KEYS if k in job}}
+            for job in jobs]
     tuner = tune.Tuner(
-        tune.with_resources(trainable, {"cpu": threads}),
+        tune.with_resources(tune.with_parameters(_ray_trainable, fn=fn, threads=int(threads)),
+                            {"cpu": threads}),
         param_space={"job": tune.grid_search(jobs)},
-        run_config=run_config_cls(name=name, storage_path=storage),
+        # one worker process runs trial after trial: no torch import per trial
+        tune_config=tune.TuneConfig(reuse_actors=True),
+        run_config=tune.RunConfig(name=name, storage_path=ray_storage(storage), verbose=0,
+                                  callbacks=[_make_log_callback(log)]),
     )
     grid = tuner.fit()
-    out = []
+    out, unfinished = [], 0
     for result in grid:
+        head = _job_head(result.config["job"])
         if result.error is not None:
-            out.append({"error": str(result.error)})
-        else:
+            out.append({**head, "error": f"ray trial failed: {result.error}"})
+        elif "record" in (result.metrics or {}):
             out.append(json.loads(result.metrics["record"]))
+        else:
+            unfinished += 1
+    if unfinished:
+        raise KeyboardInterrupt(f"{unfinished} Ray Tune trial(s) stopped before the end")
     return out
 
 
-__all__ = ["NATIVE_TRAINING_ENVS", "finished", "model_done", "plan", "ray_available",
-           "run_eval_job", "run_local", "run_ray", "run_training_job"]
+__all__ = ["NATIVE_TRAINING_ENVS", "PATH_KEYS", "connect_ray", "finished", "model_done", "plan",
+           "ray_available", "ray_storage", "run_eval_job", "run_local", "run_ray",
+           "run_training_job"]
