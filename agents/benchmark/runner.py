@@ -392,11 +392,19 @@ def _ray_trainable(config: dict, fn: Callable, threads: int) -> dict:
     return {"record": json.dumps({**rec, "worker": worker}), "log": json.dumps(lines)}
 
 
-def _make_log_callback(log: Callable[[str], None]):
-    """A Tune callback printing each finished trial's log lines in the driver."""
+def _trial_watch(log: Callable[[str], None]):
+    """A Tune callback in the driver: prints each finished trial's log lines and keeps each
+    trial's job by trial folder (a Tune result of a trial that failed before reporting
+    carries no config; its ``path`` is what identifies it)."""
     from ray import tune
 
-    class _LogLines(tune.Callback):
+    class _TrialWatch(tune.Callback):
+        def __init__(self):
+            self.jobs: dict[str, dict] = {}
+
+        def on_trial_start(self, iteration, trials, trial, **info):
+            self.jobs[trial.path] = trial.config["job"]
+
         def on_trial_result(self, iteration, trials, trial, result, **info):
             for line in json.loads(result.get("log", "[]")):
                 log(line)
@@ -404,13 +412,15 @@ def _make_log_callback(log: Callable[[str], None]):
         def on_trial_error(self, iteration, trials, trial, **info):
             job = trial.config.get("job", {})
             log(f"[{job.get('env_id')} {job.get('model', job.get('variant'))} seed "
-                f"{job.get('seed')}] ray trial failed: {trial.error_file or 'see Tune log'}")
+                f"{job.get('seed')}] ray trial failed: see {trial.error_file}")
 
-    return _LogLines()
+    return _TrialWatch()
 
 
-def _job_head(job: dict) -> dict:
-    """The identity of a job as the records of its kind carry it."""
+def _job_head(job: dict | None) -> dict:
+    """The identity of a job as the records of its kind carry it (``{}`` for ``None``)."""
+    if job is None:
+        return {}
     keys = ("env_id", "model", "seed") if "model" in job else ("env_id", "variant", "seed")
     return {k: job[k] for k in keys}
 
@@ -433,6 +443,7 @@ def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, thre
 
     jobs = [{**job, **{k: str(Path(job[k]).absolute()) for k in PATH_KEYS if k in job}}
             for job in jobs]
+    watch = _trial_watch(log)
     tuner = tune.Tuner(
         tune.with_resources(tune.with_parameters(_ray_trainable, fn=fn, threads=int(threads)),
                             {"cpu": threads}),
@@ -440,17 +451,17 @@ def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, thre
         # one worker process runs trial after trial: no torch import per trial
         tune_config=tune.TuneConfig(reuse_actors=True),
         run_config=tune.RunConfig(name=name, storage_path=ray_storage(storage), verbose=0,
-                                  callbacks=[_make_log_callback(log)]),
+                                  callbacks=[watch]),
     )
     grid = tuner.fit()
     out, unfinished = [], 0
     for result in grid:
-        head = _job_head(result.config["job"])
         if result.error is not None:
-            out.append({**head, "error": f"ray trial failed: {result.error}"})
+            out.append({**_job_head(watch.jobs.get(result.path)),
+                        "error": f"ray trial failed: {result.error}"})
         elif "record" in (result.metrics or {}):
             out.append(json.loads(result.metrics["record"]))
-        else:
+        else:  # stopped by Tune before it reported
             unfinished += 1
     if unfinished:
         raise KeyboardInterrupt(f"{unfinished} Ray Tune trial(s) stopped before the end")
