@@ -100,7 +100,7 @@ def run_benchmark(
     def execute(fn, jobs, what):
         if backend == "ray":
             return runner.run_ray(fn, jobs, address, storage, threads,
-                                  name=f"hrnav-benchmark-{what}")
+                                  name=f"hrnav-benchmark-{what}", log=log)
         return runner.run_local(fn, jobs, workers, threads, log)
 
     trained = execute(runner.run_training_job, todo_train, "train")
