@@ -13,6 +13,22 @@ import numpy as np
 MAX_EPISODE_STEPS = 250
 
 
+def info_row(info: dict, i: int = 0, keys=None) -> dict:
+    """Env ``i``'s entries of a vector env's ``info`` (the ``_key`` masks dropped, 0-d
+    values as Python scalars): what a single env's ``info`` holds for that env.
+    ``keys``: only these top-level keys (nested dicts are taken whole)."""
+    out = {}
+    for key, value in info.items():
+        if key.startswith("_") or (keys is not None and key not in keys):
+            continue
+        if isinstance(value, dict):
+            out[key] = info_row(value, i)
+        else:
+            v = value[i]
+            out[key] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
 def masked_info(info: dict, mask: np.ndarray) -> dict:
     """``info`` with a mask ``_key`` beside every key, nested dicts included."""
     out = {}

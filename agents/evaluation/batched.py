@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrnav_env.envs import info_row
+
 from .episodes import DEFAULT_ENV_ID, EpisodeResult, _EpisodeLog, _scenario, check_obs_shape
 
 #: Largest batch :func:`run_episodes_batched` builds (B = min(batch, episodes)).
@@ -117,21 +119,6 @@ _STEP_KEYS = ("robot", "pedestrians", "pedestrian", "separation", "cost", "costs
               "shield", "collision", "is_success", "min_separation", "scenario")
 
 
-def _row(info: dict, j: int, keys=None) -> dict:
-    """Env ``j``'s entries of a vector info (masks dropped; 0-d values as Python scalars):
-    the single env's info for that env. ``keys``: only those top-level keys."""
-    out = {}
-    for key, value in info.items():
-        if key.startswith("_") or (keys is not None and key not in keys):
-            continue
-        if isinstance(value, dict):
-            out[key] = _row(value, j)
-        else:
-            v = value[j]
-            out[key] = v.item() if isinstance(v, np.generic) else v
-    return out
-
-
 def _bar(total: int, desc: str):
     try:
         from tqdm.auto import tqdm
@@ -209,7 +196,7 @@ def run_episodes_batched(
                 if i >= n:  # a spare episode: stepped, never recorded
                     logs[j] = None
                     continue
-                row = _row(info, j)
+                row = info_row(info, j)
                 spec = _scenario(row)
                 record = n_rec < n_trajectories and (
                     trajectories_from == "first" or bool(getattr(spec, "conflict", True)))
@@ -236,7 +223,7 @@ def run_episodes_batched(
             for j in range(b):
                 log = logs[j]
                 if log is not None:
-                    log.add(_row(info, j, None if log.traj is not None else _STEP_KEYS),
+                    log.add(info_row(info, j, None if log.traj is not None else _STEP_KEYS),
                             int(steps[j]) * dt)
             ended = np.asarray(terminated) | np.asarray(truncated)
             if not ended.any():
@@ -246,7 +233,7 @@ def run_episodes_batched(
                 log = logs[j]
                 if log is None:
                     continue
-                last = _row(info, j, _STEP_KEYS)
+                last = info_row(info, j, _STEP_KEYS)
                 out[episode[j]] = log.finish(last, bool(truncated[j]), dt, radii,
                                              goal_tolerance, cfg.risk)
                 logs[j] = None

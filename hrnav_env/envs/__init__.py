@@ -1,6 +1,7 @@
 """The Gymnasium environments ``HRCrossing-v0`` and ``HRCrowd-v0``, their vector versions and
 their configuration."""
 
+from .._gym import info_row
 from .config import (
     EstimatorConfig,
     HRCrossingConfig,
@@ -22,4 +23,5 @@ __all__ = [
     "HRCrowdVectorEnv",
     "ObservationConfig",
     "RewardConfig",
+    "info_row",
 ]

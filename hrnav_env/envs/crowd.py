@@ -55,7 +55,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .._gym import MAX_EPISODE_STEPS, masked_info
+from .._gym import MAX_EPISODE_STEPS, info_row, masked_info
 from .._validate import check_action
 from .config import HRCrowdConfig
 from .observation import BASE_NAMES, COVARIANCE_NAMES, CROSSING_NAMES, crossing_features_batch
@@ -237,18 +237,6 @@ class RiskiestPedestrianView(gym.ObservationWrapper):
         return np.asarray(observation)[..., self._cols]
 
 
-def _row(info: dict, i: int = 0) -> dict:
-    """Env ``i``'s entries of a vector info (masks dropped): 0-d values as Python scalars."""
-    out = {}
-    for key, value in info.items():
-        if key.startswith("_"):
-            continue
-        if isinstance(value, dict):
-            out[key] = _row(value, i)
-        else:
-            v = value[i]
-            out[key] = v.item() if isinstance(v, np.generic) else v
-    return out
 
 
 class HRCrowdEnv(gym.Env):
@@ -290,7 +278,7 @@ class HRCrowdEnv(gym.Env):
         super().reset(seed=seed)
         obs, info = self.engine.reset(seed=seed, options=options)
         self._trails = [[] for _ in range(self.n_peds + 1)]
-        info = _row(info)
+        info = info_row(info)
         self._last_info = info
         if self.render_mode == "human":
             self.render()
@@ -299,7 +287,7 @@ class HRCrowdEnv(gym.Env):
     def step(self, action):
         a0, a1 = check_action(action)
         obs, reward, terminated, truncated, info = self.engine.step(np.array([[a0, a1]]))
-        info = _row(info)
+        info = info_row(info)
         self._last_info = info
         if self.render_mode == "human":
             self.render()
