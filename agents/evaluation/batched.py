@@ -8,7 +8,7 @@ the next episodes in the queue, in env order. An ended env cannot be stepped (th
 env raises ``ResetNeeded``), so once the queue is empty the ended envs play spare episodes
 (seeds past the last) whose steps are discarded; every result is frozen when its episode
 ends. The per-step record and the :class:`~agents.evaluation.EpisodeResult` come from the
-same code as the single path's (``episodes._EpisodeLog``), fed each env's row of the vector
+same code as the single path's (``records._EpisodeLog``), fed each env's row of the vector
 info.
 
 * Rule-based baselines read one pedestrian: on a crowd they get the columns of
@@ -35,7 +35,7 @@ import numpy as np
 
 from hrnav_env.envs import info_row
 
-from .episodes import DEFAULT_ENV_ID, EpisodeResult, _EpisodeLog, _scenario, check_obs_shape
+from .records import DEFAULT_ENV_ID, EpisodeResult, _EpisodeLog, _scenario, check_obs_shape
 
 #: Largest batch :func:`run_episodes_batched` builds (B = min(batch, episodes)).
 MAX_BATCH = 1024
