@@ -225,12 +225,9 @@ def env_id_of(vcfg: dict, variant: str = "variant") -> str:
 
 def vector_env_class(env_id: str):
     """The native vector env class of a registered hrnav env id (its vector entry point)."""
-    import importlib
-
     import hrnav_env
 
-    module, name = hrnav_env.ENVS[env_id.split(":", 1)[-1]][1].split(":")
-    return getattr(importlib.import_module(module), name)
+    return hrnav_env.env_classes(env_id)[1]
 
 
 def check_env_kwargs(env_kwargs: dict, env_id: str = TRAIN_ENV_ID) -> dict:

@@ -36,6 +36,21 @@ for _id, (_single, _vector) in ENVS.items():
                  max_episode_steps=MAX_EPISODE_STEPS)
 del _id, _single, _vector
 
+def env_classes(env_id: str) -> tuple[type, type]:
+    """``(single env class, vector env class)`` of a registered hrnav env id (``ENVS``; with
+    or without the ``hrnav_env:`` prefix). ``ValueError`` for any other id."""
+    import importlib
+
+    bare = env_id.split(":", 1)[-1] if isinstance(env_id, str) else None
+    if bare not in ENVS:
+        raise ValueError(f"env_id must be one of {sorted(ENVS)}; got {env_id!r}")
+    classes = []
+    for entry in ENVS[bare]:
+        module, name = entry.split(":")
+        classes.append(getattr(importlib.import_module(module), name))
+    return classes[0], classes[1]
+
+
 def __getattr__(name):
     # the environment classes pull in pymunk: import them on first use only
     if name in ("HRCrossingEnv", "HRCrossingConfig", "HRCrowdEnv", "HRCrowdConfig"):
@@ -50,6 +65,7 @@ def __getattr__(name):
 
 
 __all__ = [
+    "ENVS",
     "MAX_EPISODE_STEPS",
     "CostPenaltyReward",
     "CrossingEstimate",
@@ -61,6 +77,7 @@ __all__ = [
     "SafetyShield",
     "__version__",
     "crossing_point",
+    "env_classes",
     "estimate_crossing",
     "linearization_inverse",
     "max_equal_heading_std",

@@ -56,3 +56,15 @@ def test_the_benchmark_trains_each_env_with_its_own_settings(tmp_path):
     assert all("per_env" not in j["section"] for j in jobs)
     assert cfg == before
     assert len(evals) == 2
+
+
+def test_every_learned_variant_trains_the_crowd_on_the_native_vector_env(tmp_path):
+    # HRCrowd-v0's single env is the N = 1 view of the batched engine: ppo.yaml's per_env
+    # blocks put every section on one native vector env there, and nowhere else
+    cfg = load_config()
+    models = ["naive", "mean_only", "risk_aware", "lagrangian"]
+    jobs, _, _ = plan(tmp_path, ["HRCrossing-v0", "HRCrowd-v0"], models, 1, 5,
+                      dict.fromkeys(models, 100), cfg)
+    vec = {(j["env_id"], j["model"]): j["section"].get("vec_env", "dummy") for j in jobs}
+    assert vec == {**{("HRCrossing-v0", m): "dummy" for m in models},
+                   **{("HRCrowd-v0", m): "native" for m in models}}

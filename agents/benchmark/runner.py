@@ -42,10 +42,6 @@ from ..variants import VARIANTS, shield_threshold, training_section
 
 #: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
 TRAIN_SEED_STRIDE = 1000
-#: Envs trained on the native vector env (``vec_env: native``): their single env is the
-#: N = 1 view of the batched engine, so one vector env of ``n_envs`` is much cheaper than
-#: ``n_envs`` single envs.
-NATIVE_TRAINING_ENVS = ("HRCrowd-v0",)
 
 
 def safe_name(env_id: str) -> str:
@@ -82,9 +78,10 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
     """The training jobs, evaluation jobs and skipped trials of a benchmark.
 
     ``timesteps`` maps a model variant to its training target. A learned variant trains
-    with its ``ppo.yaml`` section on ``env_id`` (:data:`NATIVE_TRAINING_ENVS` on the native
-    vector env); on an env that is not one of hrnav's (``hrnav_env.ENVS``) it cannot be
-    trained and is skipped (listed with the reason).
+    with its ``ppo.yaml`` section on ``env_id``, that section's ``per_env`` settings for
+    it applied (e.g. HRCrowd-v0 on the native vector env); on an env that is not one of
+    hrnav's (``hrnav_env.ENVS``) it cannot be trained and is skipped (listed with the
+    reason).
     """
     import hrnav_env
 
@@ -109,8 +106,6 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
                 if v.learned:
                     model = v.model_name
                     section = section_for_env(training_section(VARIANTS[model], cfg), env_id)
-                    if env_id in NATIVE_TRAINING_ENVS:
-                        section["vec_env"] = "native"
                     run_dir = model_run_dir(out, env_id, model, k)
                     key = (env_id, model, k)
                     if key not in train_jobs:
@@ -473,6 +468,6 @@ def run_ray(fn, jobs: list[dict], address: str | None, storage: str | None, thre
     return out
 
 
-__all__ = ["NATIVE_TRAINING_ENVS", "PATH_KEYS", "connect_ray", "finished", "model_done", "plan",
+__all__ = ["PATH_KEYS", "connect_ray", "finished", "model_done", "plan",
            "ray_available", "ray_storage", "run_eval_job", "run_local", "run_ray",
            "run_training_job"]

@@ -48,6 +48,10 @@ naive:
   <<: *ppo
   env_kwargs:
     observe_crossing: false
+  # HRCrowd-v0's single env is the N = 1 view of the batched engine (~1.5-2.3 ms a step),
+  # so every variant trains it on one native vector env of n_envs
+  per_env:
+    HRCrowd-v0: {vec_env: native}
 
 risk_aware:
   <<: *ppo
@@ -68,6 +72,7 @@ risk_aware:
   # success after 150k steps).
   per_env:
     HRCrowd-v0:
+      vec_env: native
       cost_lambda: 0.3
       env_kwargs: {reward: {time: -0.05}}
 
@@ -94,7 +99,7 @@ lagrangian:
   # multiplier starts at 0 and rises slowly, so the policy learns to reach the goal before
   # the penalty bites (probe, seed 0: 96 % training success, 4 % collisions at 150k steps).
   per_env:
-    HRCrowd-v0: {cost_budget: 6.0, lambda_init: 0.0, lambda_lr: 0.0005}
+    HRCrowd-v0: {vec_env: native, cost_budget: 6.0, lambda_init: 0.0, lambda_lr: 0.0005}
 
 # Evaluation after training (train.py)
 evaluation:

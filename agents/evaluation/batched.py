@@ -43,41 +43,21 @@ MAX_BATCH = 1024
 AUTO_BATCH = 50
 
 
-def _entry_points(env_id: str):
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
-    import hrnav_env  # noqa: F401  (registers the envs)
-
-    spec = gym.spec(env_id)
-    single = spec.entry_point
-    vector = spec.vector_entry_point
-    single = load_env_creator(single) if isinstance(single, str) else single
-    vector = load_env_creator(vector) if isinstance(vector, str) else vector
-    return spec, single, vector
-
-
 def vector_native(env_id: str) -> bool:
-    """Whether ``env_id`` has hrnav's native vector env (its registered vector entry point
-    is :class:`~hrnav_env.envs.HRCrossingVectorEnv` or a subclass)."""
-    from hrnav_env.envs.vector import HRCrossingVectorEnv
+    """Whether ``env_id`` is one of hrnav's envs (``hrnav_env.ENVS``), which all have the
+    native vector env :class:`~hrnav_env.envs.HRCrossingVectorEnv` (or a subclass)."""
+    import hrnav_env
 
-    try:
-        _, _, vector = _entry_points(env_id)
-    except Exception:  # an unknown or unloadable id is simply not native
-        return False
-    return isinstance(vector, type) and issubclass(vector, HRCrossingVectorEnv)
+    return isinstance(env_id, str) and env_id.split(":", 1)[-1] in hrnav_env.ENVS
 
 
 def engine_view(env_id: str) -> bool:
     """Whether ``env_id``'s single env is the N = 1 view of its vector env (HRCrowd-v0), so
     the batched path repeats the single path bit for bit."""
+    import hrnav_env
     from hrnav_env.envs.crowd import HRCrowdEnv
 
-    if not vector_native(env_id):
-        return False
-    _, single, _ = _entry_points(env_id)
-    return isinstance(single, type) and issubclass(single, HRCrowdEnv)
+    return vector_native(env_id) and issubclass(hrnav_env.env_classes(env_id)[0], HRCrowdEnv)
 
 
 def make_vector_env(num_envs: int, env_kwargs: dict | None = None,
@@ -90,7 +70,11 @@ def make_vector_env(num_envs: int, env_kwargs: dict | None = None,
     if not vector_native(env_id):
         raise ValueError(f"env_id {env_id!r} has no native vector env (batched evaluation "
                          "runs HRCrossing-v0 and HRCrowd-v0); use batch=None")
-    spec, _, vector = _entry_points(env_id)
+    import gymnasium as gym
+
+    import hrnav_env
+
+    spec, vector = gym.spec(env_id), hrnav_env.env_classes(env_id)[1]
     kwargs = {**spec.kwargs, **dict(env_kwargs or {})}
     steps = kwargs.pop("max_episode_steps", None)
     if steps is None:
