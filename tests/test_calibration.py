@@ -60,16 +60,20 @@ def test_growth_to_arrival_is_what_makes_the_ellipses_honest(default_rollouts):
 
 def test_recorded_cost_is_the_risk_model_of_the_recorded_estimate(default_rollouts):
     r, _ = default_rollouts
-    idx = np.nonzero(r["applies"])[0][::97]
-    from hrnav_env.safety import RiskConfig
+    idx = np.nonzero(r["applies"] & ~r["passing"])[0][::23]
+    from hrnav_env.safety import RiskConfig, goal_window_factor
 
     cfg = RiskConfig()
     for i in idx:
+        pose = (r["robot_phi"][i], r["robot_x"][i], r["robot_y"][i], r["ped_phi"][i],
+                r["ped_x"][i], r["ped_y"][i])
+        f = goal_window_factor(*pose, r["robot_v"][i], r["v_cmd"][i], r["ped_v"][i], 0.6,
+                               1.0, cfg, r["path_end"][i])
         res = arrival_risk(r["xc"][i], r["yc"][i], r["pxx"][i], r["pxy"][i], r["pyy"][i],
-                           r["robot_phi"][i], r["robot_x"][i], r["robot_y"][i],
-                           r["ped_phi"][i], r["ped_x"][i], r["ped_y"][i], r["robot_v"][i],
-                           r["v_cmd"][i], r["ped_v"][i], r["ped_var_v"][i], 0.6, 1.0, cfg)
+                           *pose[:3], *pose[3:], r["robot_v"][i], r["v_cmd"][i],
+                           r["ped_v"][i], r["ped_var_v"][i], 0.6, 1.0, cfg, window_scale=f)
         assert res.risk == pytest.approx(r["cost"][i], abs=1e-12)
+    assert len(idx) > 50
 
 
 def test_cli_quick_run_writes_the_report(tmp_path):

@@ -300,3 +300,98 @@ def test_env_gives_a_head_on_course_a_high_risk():
         peaks.append(peak)
     # before: parallel paths had no risk at all, on a collision course
     assert np.median(peaks) > 0.8, peaks
+
+
+def _first_contact(p_r, u_r, v_r, p_h, u_h, v_h, d, t_max):
+    """Oracle: first time (s) two points on straight lines come within ``d``, sampled
+    finely up to ``t_max``; also their smallest distance. None when they never do."""
+    t = np.linspace(0.0, t_max, 200_001)
+    dx = (p_h[0] - p_r[0]) + t * (v_h * u_h[0] - v_r * u_r[0])
+    dy = (p_h[1] - p_r[1]) + t * (v_h * u_h[1] - v_r * u_r[1])
+    dist = np.hypot(dx, dy)
+    inside = np.flatnonzero(dist < d)
+    return (t[inside[0]] if len(inside) else None), float(dist.min())
+
+
+def test_conflict_risk_agrees_with_straight_motions_at_every_angle_and_goal():
+    # oracle: with (almost) no uncertainty the risk is 1 exactly when straight motions at
+    # constant speed bring the bodies within d before the robot's episode ends at its goal
+    # -- at any crossing angle, with the lines crossing ahead of, or behind, either agent
+    from hrnav_env.safety import conflict_risk, robot_path_end
+
+    rng = np.random.default_rng(11)
+    cfg = RiskConfig(sigma_floor=1e-3, horizon=1000.0)
+    d = RADII + cfg.margin
+    zero_cov = [[0.0] * 3 for _ in range(3)]
+    checked = {"shallow": 0, "goal_cut": 0, "contact": 0, "clear": 0}
+    for _ in range(600):
+        phi_r = rng.uniform(-math.pi, math.pi)
+        # shallow (head-on or following) courses half of the time
+        phi_h = (phi_r + rng.choice([0.0, math.pi]) + rng.uniform(-0.3, 0.3)
+                 if rng.random() < 0.5 else rng.uniform(-math.pi, math.pi))
+        p_r = np.array([0.0, 0.0])
+        v_r, v_h = rng.uniform(0.4, 1.4, 2)
+        u_r = np.array([math.cos(phi_r), math.sin(phi_r)])
+        u_h = np.array([math.cos(phi_h), math.sin(phi_h)])
+        # the pedestrian aimed at where the robot is after a few seconds, give or take
+        meet = rng.uniform(1.0, 8.0)
+        p_h = p_r + (v_r * u_r - v_h * u_h) * meet + rng.normal(0, 1.0, 2)
+        if np.hypot(*p_h) < d + 0.5:
+            continue
+        den = u_h[0] * u_r[1] - u_h[1] * u_r[0]
+        if abs(den) < 1e-9:
+            continue
+        # the exact crossing of the two lines
+        s_h = ((p_r[0] - p_h[0]) * u_r[1] - (p_r[1] - p_h[1]) * u_r[0]) / den
+        xc, yc = p_h + s_h * u_h
+        goal = p_r + rng.uniform(0.5, 12) * u_r + rng.normal(0, 0.2, 2)
+        end = robot_path_end(phi_r, 0.0, 0.0, goal[0], goal[1], 0.3)
+        t_end = end / v_r
+        t_free, _ = _first_contact(p_r, u_r, v_r, p_h, u_h, v_h, d, 40.0)
+        t_cut, dmin = _first_contact(p_r, u_r, v_r, p_h, u_h, v_h, d, min(40.0, t_end))
+        if abs(dmin - d) < 0.05 * d:
+            continue  # grazing: a sampled oracle cannot tell
+        res = conflict_risk(xc, yc, 0.0, 0.0, 0.0, phi_r, 0.0, 0.0, 0.0, 0.0, phi_h,
+                            p_h[0], p_h[1], zero_cov, v_r, v_r, v_h, 0.0, RADII, 1.0, 0.1,
+                            0.0, 1.0, cfg, path_end=end)
+        if t_free is not None and t_cut is None and t_end < t_free - 0.2:
+            assert res.risk < 1e-6, (phi_r, phi_h, p_h, v_r, v_h, end)  # goal first
+            checked["goal_cut"] += 1
+        elif t_cut is not None:  # they touch before the goal
+            assert res.risk > 1 - 1e-6, (phi_r, phi_h, p_h, v_r, v_h)
+            checked["contact"] += 1
+            checked["shallow"] += abs(math.sin(phi_h - phi_r)) < 0.3
+        elif t_free is None:
+            assert res.risk < 1e-6, (phi_r, phi_h, p_h, v_r, v_h)
+            checked["clear"] += 1
+    assert min(checked.values()) >= 15, checked
+
+
+def test_robot_path_end_is_where_the_straight_path_enters_the_goal_disc():
+    # oracle: walk the heading line in 1 mm steps and find the first point within the
+    # goal tolerance; inf when no point of the forward ray is
+    from hrnav_env.safety import robot_path_end
+
+    rng = np.random.default_rng(12)
+    s = np.arange(0.0, 20.0, 1e-3)
+    kinds = {"ahead": 0, "inside": 0, "miss": 0}
+    for _ in range(300):
+        phi = rng.uniform(-math.pi, math.pi)
+        x, y = rng.uniform(-3, 3, 2)
+        goal = np.array([x, y]) + rng.uniform(-8, 8, 2)
+        u = rng.random()
+        if u < 0.3:  # goals on the heading line
+            goal = np.array([x, y]) + rng.uniform(-2, 8) * np.array([math.cos(phi),
+                                                                    math.sin(phi)])
+        elif u < 0.4:  # the robot already at its goal
+            goal = np.array([x, y]) + rng.uniform(-0.2, 0.2, 2)
+        dist = np.hypot(x + s * math.cos(phi) - goal[0], y + s * math.sin(phi) - goal[1])
+        inside = np.flatnonzero(dist <= 0.3)
+        end = robot_path_end(phi, x, y, goal[0], goal[1], 0.3)
+        if len(inside) == 0:
+            assert end == math.inf
+            kinds["miss"] += 1
+        else:
+            assert end == pytest.approx(s[inside[0]], abs=2e-3)
+            kinds["inside" if inside[0] == 0 else "ahead"] += 1
+    assert min(kinds.values()) >= 10, kinds

@@ -32,6 +32,8 @@ from hrnav_env.safety import (
     passing_risk_batch,
     robot_arrival,
     robot_arrival_batch,
+    robot_path_end,
+    robot_path_end_batch,
 )
 
 M = 12_000
@@ -197,13 +199,39 @@ def test_conflict_risk_batch_dispatches_as_the_scalar():
     v0, vc = rng.uniform(0, 1.2, (2, M))
     vh = _pick(rng, rng.uniform(0.3, 1.8, M), rng.uniform(0, 0.09, M))
     var_v = rng.uniform(0, 0.05, M)
+    # where the robot's episode ends: never, before, or somewhere along the way
+    end = _pick(rng, np.full(M, np.inf), rng.uniform(0, 1, M), rng.uniform(0, 8, M))
     batch = conflict_risk_batch(xc, yc, cxx, cxy, cyy, phr, xr, yr, 4e-4, 4e-4, phh, xh, yh,
-                                ch, v0, vc, vh, var_v, 0.6, 1.0, 0.1, 0.1, 1.0, CFG)
+                                ch, v0, vc, vh, var_v, 0.6, 1.0, 0.1, 0.1, 1.0, CFG,
+                                path_end=end)
     ref = [conflict_risk(xc[i], yc[i], cxx[i], cxy[i], cyy[i], phr[i], xr[i], yr[i], 4e-4,
                          4e-4, phh[i], xh[i], yh[i], ch[i].tolist(), v0[i], vc[i], vh[i],
-                         var_v[i], 0.6, 1.0, 0.1, 0.1, 1.0, CFG) for i in range(M)]
+                         var_v[i], 0.6, 1.0, 0.1, 0.1, 1.0, CFG, path_end=float(end[i]))
+           for i in range(M)]
     _compare_risk(batch, ref)
-    assert batch.passing.sum() > 1000 and (batch.applies & ~batch.passing).sum() > 500
+    assert batch.passing.sum() > 1000 and (batch.applies & ~batch.passing).sum() > 300
+    # the goal cut some risks that the same problems have without it
+    free = conflict_risk_batch(xc, yc, cxx, cxy, cyy, phr, xr, yr, 4e-4, 4e-4, phh, xh, yh,
+                               ch, v0, vc, vh, var_v, 0.6, 1.0, 0.1, 0.1, 1.0, CFG)
+    assert (free.applies & ~batch.applies).sum() > 100
+
+
+def test_robot_path_end_batch_equals_scalar():
+    rng = np.random.default_rng(8)
+    phi = rng.uniform(-math.pi, math.pi, M)
+    x, y = rng.uniform(-5, 5, (2, M))
+    # goals ahead on the line, beside it, behind, and the robot already inside the disc
+    ahead = rng.uniform(0, 8, M)
+    off = _pick(rng, rng.uniform(-0.2, 0.2, M), rng.uniform(-3, 3, M))
+    gx = x + ahead * np.cos(phi) - off * np.sin(phi)
+    gy = y + ahead * np.sin(phi) + off * np.cos(phi)
+    gx = _pick(rng, gx, 2 * x - gx, x + 0.05)
+    batch = robot_path_end_batch(phi, x, y, gx, gy, 0.3)
+    ref = [robot_path_end(phi[i], x[i], y[i], gx[i], gy[i], 0.3) for i in range(M)]
+    np.testing.assert_array_equal(np.isinf(batch), np.isinf(ref))
+    fin = np.isfinite(batch)
+    _close(batch[fin], np.asarray(ref)[fin], "path_end")
+    assert fin.sum() > 1000 and (~fin).sum() > 1000 and (batch[fin] == 0).sum() > 100
 
 
 @pytest.mark.parametrize("with_cov", [True, False])

@@ -22,7 +22,7 @@ from ..core import crossing_estimator
 from ..core.fastpath import heading_trig
 from ..perception.arrival import grown_heading_variances, time_to_crossing
 from ..perception.tracking import tracker_from_config
-from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival
+from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival, robot_path_end
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
@@ -244,6 +244,8 @@ class HRCrossingEnv(gym.Env):
         res = CrossingState._make(self._estimator.scalar(m, hv, pv, ph, trig))
         walking = vh >= self._min_ped_speed
         self._crossing = res._replace(valid=res.valid and walking)
+        self._path_end = robot_path_end(phr, xr, yr, self._goal[0], self._goal[1],
+                                        self._goal_tol)
         self._conflict = self._risk_terms(self._v_cmd)
         self._risk = self._conflict.risk
         if self._conflict.applies:
@@ -269,14 +271,15 @@ class HRCrossingEnv(gym.Env):
         return conflict_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, hv, pv, phh, xh,
                              yh, self._ped_cov, self._v_robot, v_cmd, vh, self._var_v_ped,
                              self._k.radius_sum, self._accel, self._min_ped_speed,
-                             self._k.walk[0], self._k.walk[1], self.config.risk)
+                             self._k.walk[0], self._k.walk[1], self.config.risk,
+                             path_end=self._path_end)
 
     def estimate(self) -> StepEstimate:
         """What the robot knows this step, named (:class:`StepEstimate`)."""
         phh, xh, yh, vh = self._est_ped
         return StepEstimate(self._est_robot, self._v_robot, self._v_cmd, self._k.odom_var,
                             (phh, xh, yh), vh, self._var_v_ped, self._ped_cov,
-                            self._lookahead, self._crossing, self._conflict)
+                            self._lookahead, self._crossing, self._conflict, self._path_end)
 
     def _observe(self) -> np.ndarray:
         w = self.world
@@ -413,8 +416,10 @@ class StepEstimate(NamedTuple):
     ``robot_pose`` and ``pedestrian_pose`` are ``(phi, x, y)`` estimates (odometry; tracker);
     ``robot_var`` the odometry's ``(heading, position)`` variances and ``pedestrian_cov`` the
     tracker's present ``(phi, x, y)`` covariance, before the growth to the arrival time
-    over ``lookahead`` seconds; ``crossing`` the estimate from the grown inputs and
-    ``conflict`` the risk with its terms.
+    over ``lookahead`` seconds; ``crossing`` the estimate from the grown inputs,
+    ``conflict`` the risk with its terms and ``path_end`` how far the robot drives along
+    its heading before its episode ends at the goal
+    (:func:`hrnav_env.safety.risk.robot_path_end`, m; inf if it never does).
     """
 
     robot_pose: tuple
@@ -428,6 +433,7 @@ class StepEstimate(NamedTuple):
     lookahead: float
     crossing: CrossingState
     conflict: ConflictRisk
+    path_end: float = math.inf
 
 
 class CrossingState(NamedTuple):

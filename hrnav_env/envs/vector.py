@@ -79,6 +79,7 @@ from ..safety.risk import (
     ConflictRisk,
     conflict_risk_batch,
     robot_arrival_batch,
+    robot_path_end_batch,
 )
 from ..world.batch import MAX_ENVS, BatchWorld, reset_seeds
 from .config import HRCrossingConfig
@@ -152,7 +153,7 @@ class HRCrossingVectorEnv(VectorEnv):
         # this step's estimate, per pedestrian row (M = N K)
         self._s = {name: np.zeros(m) for name in (
             "phr", "xr", "yr", "phh", "xh", "yh", "vh", "var_v", "vr", "xc", "yc", "pxx",
-            "pxy", "pyy", "s_r", "s_h", "t_r", "t_h", "risk", "lookahead")}
+            "pxy", "pyy", "s_r", "s_h", "t_r", "t_h", "risk", "lookahead", "path_end")}
         self._s["valid"] = np.zeros(m, bool)
         self._ped_cov = np.zeros((m, 3, 3))
 
@@ -392,6 +393,10 @@ class HRCrossingVectorEnv(VectorEnv):
                             ("pyy", pyy), ("s_r", s_r), ("s_h", s_h), ("valid", valid),
                             ("lookahead", t_look)):
             s[name][pick] = value
+        R = w.robots
+        s["path_end"][pick] = robot_path_end_batch(
+            phr, xr, yr, np.repeat(R.goal_x, k)[pick], np.repeat(R.goal_y, k)[pick],
+            cfg.robot.goal_tolerance)
         self._ped_cov[pick] = ph
         v_cmd = np.repeat(self._v_cmd, k)[pick]
         c = self._risk_terms(v_cmd, pick)
@@ -417,7 +422,8 @@ class HRCrossingVectorEnv(VectorEnv):
                                    xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
                                    s["var_v"][pick], self._k.radius_sum,
                                    cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
-                                   self._k.walk[0], self._k.walk[1], cfg.risk)
+                                   self._k.walk[0], self._k.walk[1], cfg.risk,
+                                   path_end=s["path_end"][pick])
 
     def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded

@@ -10,10 +10,14 @@ from .risk import (
     conflict_probability_batch,
     conflict_risk,
     conflict_risk_batch,
+    goal_window_factor,
+    goal_window_factor_batch,
     passing_risk,
     passing_risk_batch,
     robot_arrival,
     robot_arrival_batch,
+    robot_path_end,
+    robot_path_end_batch,
 )
 
 
@@ -34,4 +38,6 @@ __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWr
            "SafetyShield", "VectorCostPenaltyReward", "VectorSafetyShield", "arrival_risk",
            "arrival_risk_batch", "conflict_event", "conflict_probability",
            "conflict_probability_batch", "conflict_risk", "conflict_risk_batch",
-           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch"]
+           "goal_window_factor", "goal_window_factor_batch",
+           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch",
+           "robot_path_end", "robot_path_end_batch"]

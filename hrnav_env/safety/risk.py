@@ -177,21 +177,42 @@ def conflict_probability(mu: float, sigma: float, window: float) -> float:
     return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
 
 
-def arrival_risk(
+def robot_path_end(phi: float, x: float, y: float, goal_x: float, goal_y: float,
+                   goal_tolerance: float) -> float:
+    """How far (m) the robot drives along its heading ``phi`` from ``(x, y)`` before its
+    episode ends at the goal: where the straight line first enters the disc of radius
+    ``goal_tolerance`` (m) around ``(goal_x, goal_y)``; 0 inside the disc, ``inf`` when
+    the line misses it or the goal is behind.
+
+    The risk model's robot holds its command, so this is as far as its path goes: the
+    episode (and with it every later step's event, :func:`conflict_event`) stops there.
+    """
+    gx, gy = goal_x - x, goal_y - y
+    c, s = math.cos(phi), math.sin(phi)
+    along = gx * c + gy * s
+    across = gy * c - gx * s
+    rest = goal_tolerance * goal_tolerance - across * across
+    if rest < 0.0:
+        return math.inf
+    half = math.sqrt(rest)
+    if along + half < 0.0:
+        return math.inf
+    return along - half if along > half else 0.0
+
+
+def _arrival(
     xc: float, yc: float, cov_xx: float, cov_xy: float, cov_yy: float,
     phi_robot: float, x_robot: float, y_robot: float,
     phi_human: float, x_human: float, y_human: float,
     v0_robot: float, v_cmd: float, v_human: float, var_v_human: float,
-    radius_sum: float, accel: float, cfg: RiskConfig,
-) -> ConflictRisk:
-    """Probability that the bodies come within ``cfg.margin`` (module docstring).
-
-    ``(xc, yc)`` and ``cov_*`` are the crossing mean and covariance (m, m^2) by the chosen
-    method; ``phi_*, x_*, y_*`` the agents' estimated poses (rad, m); ``v0_robot`` the
-    robot's present and ``v_cmd`` its commanded speed (m/s), ``accel`` its acceleration
-    limit (m/s^2); ``v_human`` the pedestrian's speed and ``var_v_human`` its variance
-    ((m/s)^2); ``radius_sum = r_R + r_H`` (m).
-    """
+    radius_sum: float, accel: float, cfg: RiskConfig, window_scale: float = 1.0,
+) -> ConflictRisk | None:
+    """:func:`arrival_risk`, or None where it gives no risk: the paths are within
+    ``cfg.parallel_sin`` of parallel, the crossing is behind an agent (``s < -d``) or
+    the earlier arrival beyond the horizon. :func:`conflict_risk` then scores the
+    closest approach instead: on a
+    shallow-angled (e.g. head-on) course the lines may cross behind the pedestrian, or
+    far ahead, while the bodies meet within seconds."""
     cr, sr = math.cos(phi_robot), math.sin(phi_robot)
     ch, sh = math.cos(phi_human), math.sin(phi_human)
     sin_a = cr * sh - sr * ch
@@ -199,13 +220,13 @@ def arrival_risk(
     s_r = (xc - x_robot) * cr + (yc - y_robot) * sr
     s_h = (xc - x_human) * ch + (yc - y_human) * sh
     if abs(sin_a) < cfg.parallel_sin or s_r < -d or s_h < -d:
-        return NO_RISK
+        return None
     v_min = cfg.v_min
     vh = v_human if v_human > v_min else v_min
     t_r, vr = robot_arrival(s_r, v0_robot, v_cmd, accel, v_min)
     t_h = s_h / vh
     if (t_r if t_r < t_h else t_h) > cfg.horizon:
-        return NO_RISK
+        return None
     ax = cr / vr - ch / vh
     ay = sr / vr - sh / vh
     var_c = ax * ax * cov_xx + 2.0 * ax * ay * cov_xy + ay * ay * cov_yy
@@ -217,20 +238,43 @@ def arrival_risk(
     mu = t_r - t_h
     # |v_R u_R - v_H u_H| / (v_R v_H) = |u_R / v_H - u_H / v_R| has the norm of ``a``
     # (both squared are 1/v_R^2 + 1/v_H^2 - 2 cos(theta) / (v_R v_H)): the exact window
-    w = d * math.hypot(ax, ay) / abs(sin_a)
+    w = d * window_scale * math.hypot(ax, ay) / abs(sin_a)
     return ConflictRisk(conflict_probability(mu, sigma, w), mu, sigma, w, var_c, var_v,
                         t_r, t_h, vr, True)
+
+
+def arrival_risk(
+    xc: float, yc: float, cov_xx: float, cov_xy: float, cov_yy: float,
+    phi_robot: float, x_robot: float, y_robot: float,
+    phi_human: float, x_human: float, y_human: float,
+    v0_robot: float, v_cmd: float, v_human: float, var_v_human: float,
+    radius_sum: float, accel: float, cfg: RiskConfig, *, window_scale: float = 1.0,
+) -> ConflictRisk:
+    """Probability that the bodies come within ``cfg.margin`` (module docstring).
+
+    ``(xc, yc)`` and ``cov_*`` are the crossing mean and covariance (m, m^2) by the chosen
+    method; ``phi_*, x_*, y_*`` the agents' estimated poses (rad, m); ``v0_robot`` the
+    robot's present and ``v_cmd`` its commanded speed (m/s), ``accel`` its acceleration
+    limit (m/s^2); ``v_human`` the pedestrian's speed and ``var_v_human`` its variance
+    ((m/s)^2); ``radius_sum = r_R + r_H`` (m). No risk where the crossing is behind an
+    agent, beyond the horizon, or the paths are (nearly) parallel. ``window_scale`` in
+    [0, 1] shrinks the window ``w`` (:func:`goal_window_factor`).
+    """
+    res = _arrival(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human,
+                   x_human, y_human, v0_robot, v_cmd, v_human, var_v_human, radius_sum,
+                   accel, cfg, window_scale)
+    return NO_RISK if res is None else res
 
 
 def passing_risk(
     phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
     var_pos_robot: float, phi_human: float, x_human: float, y_human: float, cov_pos_human,
     var_phi_human: float, v_cmd: float, v_human: float, radius_sum: float,
-    walk_sigma: float, walk_tau: float, cfg: RiskConfig,
+    walk_sigma: float, walk_tau: float, cfg: RiskConfig, *, window_scale: float = 1.0,
 ) -> ConflictRisk:
     """Probability of a conflict where the paths have no usable crossing: the pedestrian
-    stands (``v_human = 0``), or walks (nearly) parallel to the robot -- head-on or
-    along its path.
+    stands (``v_human = 0``), walks (nearly) parallel to the robot -- head-on or along
+    its path --, or the crossing of the two lines is behind one of them.
 
     Both keep their velocities (the robot at ``v_cmd`` along ``phi_robot``): the relative
     position ``r`` (pedestrian minus robot) and velocity ``w`` give the time of closest
@@ -247,7 +291,8 @@ def passing_risk(
     (:func:`hrnav_env.perception.grown_heading_variances`, with the pedestrian's heading
     process ``walk_sigma``, ``walk_tau``), the risk is
     ``P(|e| < d)``. ``mu``, ``sigma`` and ``window`` of the result are ``e``, its std and
-    ``d`` (m); ``t_robot`` is ``t*``.
+    ``d`` (m); ``t_robot`` is ``t*``. ``window_scale`` in [0, 1] shrinks ``d`` in ``P(|e| <
+    d)`` (:func:`goal_window_factor`).
     """
     d = radius_sum + cfg.margin
     cr, sr = math.cos(phi_robot), math.sin(phi_robot)
@@ -274,8 +319,44 @@ def passing_risk(
            + t * t * (v_human * v_human * g_h + vr * vr * g_r))
     floor = cfg.sigma_floor * wn
     sigma = math.sqrt((var if var > 0.0 else 0.0) + floor * floor)
-    return ConflictRisk(conflict_probability(e, sigma, d), e, sigma, d, var, 0.0, t, 0.0, vr,
-                        True, True)
+    dw = d * window_scale
+    return ConflictRisk(conflict_probability(e, sigma, dw), e, sigma, dw, var, 0.0, t, 0.0,
+                        vr, True, True)
+
+
+def goal_window_factor(phi_robot: float, x_robot: float, y_robot: float,
+                       phi_human: float, x_human: float, y_human: float, v0_robot: float,
+                       v_cmd: float, v_human: float, radius_sum: float, accel: float,
+                       cfg: RiskConfig, path_end: float) -> float:
+    """How much of the conflict window is left when the robot's episode ends at its goal.
+
+    For straight motions at constant speeds (the robot at ``v_cmd``) the centre distance
+    is ``sqrt(e^2 + |w|^2 (t - t*)^2)`` (miss distance ``e``, relative speed ``|w|``,
+    closest approach at ``t*``, :func:`passing_risk`), so the bodies first come within
+    ``d = r_R + r_H + margin`` at ``t* - sqrt(d^2 - e^2) / |w|``. The robot covers the
+    ``path_end`` metres to its goal (:func:`robot_path_end`) in :func:`robot_arrival`'s
+    time ``t_end``; the episode, and every event it could hold (:func:`conflict_event`),
+    is over then. A conflict before ``t_end`` needs ``|e| < d f`` with
+
+        f = sqrt(1 - ((t* - t_end) |w| / d)^2)   (t_end < t*; 1 otherwise; 0 if negative).
+
+    The arrival-time window shrinks by the same ``f`` (``|dt| < w`` exactly when
+    ``|e| < d``, linearly). ``path_end = inf`` gives 1.
+    """
+    if path_end == math.inf:
+        return 1.0
+    vr = v_cmd if v_cmd > 0.0 else 0.0
+    wx = v_human * math.cos(phi_human) - vr * math.cos(phi_robot)
+    wy = v_human * math.sin(phi_human) - vr * math.sin(phi_robot)
+    w2 = wx * wx + wy * wy
+    if w2 < 1e-12:  # no relative motion: touching now or never, the goal changes nothing
+        return 1.0
+    t_star = -((x_human - x_robot) * wx + (y_human - y_robot) * wy) / w2
+    t_end = robot_arrival(path_end, v0_robot, v_cmd, accel, cfg.v_min)[0]
+    if t_end >= t_star:
+        return 1.0
+    q = (t_star - t_end) * math.sqrt(w2) / (radius_sum + cfg.margin)
+    return math.sqrt(1.0 - q * q) if q < 1.0 else 0.0
 
 
 def conflict_risk(
@@ -284,27 +365,42 @@ def conflict_risk(
     var_pos_robot: float, phi_human: float, x_human: float, y_human: float, cov_human,
     v0_robot: float, v_cmd: float, v_human: float, var_v_human: float, radius_sum: float,
     accel: float, walking_speed: float, walk_sigma: float, walk_tau: float, cfg: RiskConfig,
+    *, path_end: float = math.inf,
 ) -> ConflictRisk:
     """The step's risk: :func:`arrival_risk` where the paths cross usably, else
-    :func:`passing_risk` -- the pedestrian stands (``v_human < walking_speed``) or the
-    paths are within ``cfg.parallel_sin`` of parallel.
+    :func:`passing_risk` -- the pedestrian stands (``v_human < walking_speed``), or
+    :func:`arrival_risk` gives no risk (parallel paths, the crossing behind an agent or
+    beyond the horizon, the episode ending at the goal first): for straight motions at
+    constant speeds the two are the same geometry (``|dt| < w`` exactly when the miss
+    distance is below ``d``), and the closest approach stays well defined where the
+    crossing point is not (a shallow-angled head-on course).
 
     Crossing ``(xc, yc, cov_*)`` as for :func:`arrival_risk`; ``cov_human`` the tracker's
     present ``(phi, x, y)`` covariance (3x3 nested sequence) and ``var_phi_robot``,
     ``var_pos_robot`` the odometry's present variances, which :func:`passing_risk` grows
-    over its own look-ahead.
+    over its own look-ahead; ``path_end`` where the robot's episode ends at its goal
+    (m along its heading, :func:`robot_path_end`), which shrinks the window
+    (:func:`goal_window_factor`; no risk when the robot gets there before the bodies can
+    touch).
     """
     standing = v_human < walking_speed
-    if standing or abs(math.sin(phi_human - phi_robot)) < cfg.parallel_sin:
-        ch = cov_human
-        return passing_risk(phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot,
-                            phi_human, x_human, y_human,
-                            ((ch[1][1], ch[1][2]), (ch[2][1], ch[2][2])), ch[0][0], v_cmd,
-                            0.0 if standing else v_human, radius_sum, walk_sigma, walk_tau,
-                            cfg)
-    return arrival_risk(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
-                        phi_human, x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
-                        radius_sum, accel, cfg)
+    f = goal_window_factor(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
+                           v0_robot, v_cmd, 0.0 if standing else v_human, radius_sum, accel,
+                           cfg, path_end)
+    if f == 0.0:
+        return NO_RISK
+    if not standing:
+        res = _arrival(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
+                       phi_human, x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
+                       radius_sum, accel, cfg, f)
+        if res is not None:
+            return res
+    ch = cov_human
+    return passing_risk(phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot,
+                        phi_human, x_human, y_human,
+                        ((ch[1][1], ch[1][2]), (ch[2][1], ch[2][2])), ch[0][0], v_cmd,
+                        0.0 if standing else v_human, radius_sum, walk_sigma, walk_tau, cfg,
+                        window_scale=f)
 
 
 def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list[bool]:
@@ -396,13 +492,24 @@ def _masked(applies: np.ndarray, risk: np.ndarray, terms: tuple, passing: bool
     return ConflictRisk(risk, *out, applies.copy(), np.full(applies.shape, passing) & applies)
 
 
-def arrival_risk_batch(
-    xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
-    y_human, v0_robot, v_cmd, v_human, var_v_human, radius_sum: float, accel: float,
-    cfg: RiskConfig,
-) -> ConflictRisk:
-    """:func:`arrival_risk` elementwise: a :class:`ConflictRisk` whose fields are arrays
-    of the broadcast shape (``applies`` and ``passing`` boolean; ``passing`` all False)."""
+def robot_path_end_batch(phi, x, y, goal_x, goal_y, goal_tolerance) -> np.ndarray:
+    """:func:`robot_path_end` elementwise (all arguments broadcast)."""
+    phi, x, y, goal_x, goal_y, tol = _f64(phi, x, y, goal_x, goal_y, goal_tolerance)
+    gx, gy = goal_x - x, goal_y - y
+    c, s = np.cos(phi), np.sin(phi)
+    along = gx * c + gy * s
+    across = gy * c - gx * s
+    rest = tol * tol - across * across
+    half = np.sqrt(np.where(rest >= 0.0, rest, 0.0))
+    end = np.where(along > half, along - half, 0.0)
+    return np.where((rest < 0.0) | (along + half < 0.0), np.inf, end)
+
+
+def _arrival_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human,
+                   x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
+                   radius_sum: float, accel: float, cfg: RiskConfig, window_scale=1.0):
+    """:func:`_arrival` elementwise: ``(risk, undefined)``, ``undefined`` marking the rows
+    where the scalar returns None (``~risk.applies``)."""
     (xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
      y_human, v0_robot, v_cmd, v_human, var_v_human) = _f64(
         xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
@@ -429,15 +536,27 @@ def arrival_risk_batch(
     sigma = np.sqrt(var_c + var_v + floor * floor)
     mu = t_r - t_h
     with np.errstate(divide="ignore", invalid="ignore"):  # parallel rows do not apply
-        w = d * np.hypot(ax, ay) / np.abs(sin_a)
+        w = d * window_scale * np.hypot(ax, ay) / np.abs(sin_a)
     risk = _risk_of(applies, mu, sigma, w)
-    return _masked(applies, risk, (mu, sigma, w, var_c, var_v, t_r, t_h, vr), False)
+    return _masked(applies, risk, (mu, sigma, w, var_c, var_v, t_r, t_h, vr), False), ~applies
+
+
+def arrival_risk_batch(
+    xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, phi_human, x_human,
+    y_human, v0_robot, v_cmd, v_human, var_v_human, radius_sum: float, accel: float,
+    cfg: RiskConfig, *, window_scale=1.0,
+) -> ConflictRisk:
+    """:func:`arrival_risk` elementwise: a :class:`ConflictRisk` whose fields are arrays
+    of the broadcast shape (``applies`` and ``passing`` boolean; ``passing`` all False)."""
+    return _arrival_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
+                          phi_human, x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
+                          radius_sum, accel, cfg, window_scale)[0]
 
 
 def passing_risk_batch(
     phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot, phi_human, x_human, y_human,
     cov_pos_human, var_phi_human, v_cmd, v_human, radius_sum: float, walk_sigma: float,
-    walk_tau: float, cfg: RiskConfig,
+    walk_tau: float, cfg: RiskConfig, *, window_scale=1.0,
 ) -> ConflictRisk:
     """:func:`passing_risk` elementwise; ``cov_pos_human`` is an array of shape
     ``(..., 2, 2)`` (the pedestrian's position covariance per problem). Returns a
@@ -470,9 +589,10 @@ def passing_risk_batch(
            + t * t * (v_human * v_human * g_h + vr * vr * g_r))
     floor = cfg.sigma_floor * wn
     sigma = np.sqrt(np.where(var > 0.0, var, 0.0) + floor * floor)
-    risk = _risk_of(moving, e, sigma, np.full(e.shape, d))
-    out = _masked(moving, risk, (e, sigma, np.full(e.shape, d), var, np.zeros(e.shape), t,
-                                 np.zeros(e.shape), vr), True)
+    dw = np.broadcast_to(d * np.asarray(window_scale, dtype=np.float64), e.shape)
+    risk = _risk_of(moving, e, sigma, dw)
+    out = _masked(moving, risk, (e, sigma, dw, var, np.zeros(e.shape), t, np.zeros(e.shape),
+                                 vr), True)
     touching = still & (dist < d)
     if touching.any():
         # ConflictRisk(1.0, dist, 0.0, d, 0, 0, 0, 0, vr, True, True) of the scalar rule
@@ -484,21 +604,50 @@ def passing_risk_batch(
     return out
 
 
+def goal_window_factor_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
+                             v0_robot, v_cmd, v_human, radius_sum: float, accel: float,
+                             cfg: RiskConfig, path_end) -> np.ndarray:
+    """:func:`goal_window_factor` elementwise."""
+    (phi_robot, x_robot, y_robot, phi_human, x_human, y_human, v0_robot, v_cmd, v_human,
+     path_end) = _f64(phi_robot, x_robot, y_robot, phi_human, x_human, y_human, v0_robot,
+                      v_cmd, v_human, path_end)
+    vr = np.where(v_cmd > 0.0, v_cmd, 0.0)
+    wx = v_human * np.cos(phi_human) - vr * np.cos(phi_robot)
+    wy = v_human * np.sin(phi_human) - vr * np.sin(phi_robot)
+    w2 = wx * wx + wy * wy
+    finite = np.isfinite(path_end)
+    t_end = robot_arrival_batch(np.where(finite, path_end, 0.0), v0_robot, v_cmd, accel,
+                                cfg.v_min)[0]
+    with np.errstate(divide="ignore", invalid="ignore"):  # rows without relative motion
+        t_star = -((x_human - x_robot) * wx + (y_human - y_robot) * wy) / w2
+        q = (t_star - t_end) * np.sqrt(w2) / (radius_sum + cfg.margin)
+        f = np.where(q < 1.0, np.sqrt(np.maximum(1.0 - q * q, 0.0)), 0.0)
+    return np.where(finite & (w2 >= 1e-12) & (t_end < t_star), f, 1.0)
+
+
 def conflict_risk_batch(
     xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, var_phi_robot,
     var_pos_robot, phi_human, x_human, y_human, cov_human, v0_robot, v_cmd, v_human,
     var_v_human, radius_sum: float, accel: float, walking_speed: float, walk_sigma: float,
-    walk_tau: float, cfg: RiskConfig,
+    walk_tau: float, cfg: RiskConfig, *, path_end=math.inf,
 ) -> ConflictRisk:
     """:func:`conflict_risk` elementwise (1-D problems; ``cov_human`` of shape (M, 3, 3)):
     :func:`arrival_risk_batch` on every row, :func:`passing_risk_batch` on the rows
     without a usable crossing."""
-    phi_robot, phi_human, v_human, v_cmd = _f64(phi_robot, phi_human, v_human, v_cmd)
-    res = arrival_risk_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
-                             phi_human, x_human, y_human, v0_robot, v_cmd, v_human,
-                             var_v_human, radius_sum, accel, cfg)
+    phi_robot, phi_human, v_human, v_cmd, path_end = _f64(phi_robot, phi_human, v_human,
+                                                          v_cmd, path_end)
     standing = v_human < walking_speed
-    passing = standing | (np.abs(np.sin(phi_human - phi_robot)) < cfg.parallel_sin)
+    f = goal_window_factor_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
+                                 v0_robot, v_cmd, np.where(standing, 0.0, v_human),
+                                 radius_sum, accel, cfg, path_end)
+    gone = f == 0.0
+    res, undefined = _arrival_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot,
+                                    y_robot, phi_human, x_human, y_human, v0_robot, v_cmd,
+                                    v_human, var_v_human, radius_sum, accel, cfg, f)
+    if gone.any():
+        res = _masked(res.applies & ~gone, np.where(gone, 0.0, res.risk), tuple(res[1:-2]),
+                      False)
+    passing = (standing | undefined) & ~gone
     if not passing.any():
         return res
     j = np.flatnonzero(passing)
@@ -511,7 +660,7 @@ def conflict_risk_batch(
                             rows(var_phi_robot), rows(var_pos_robot), phi_human[j],
                             rows(x_human), rows(y_human), ch[:, 1:, 1:], ch[:, 0, 0],
                             v_cmd[j], np.where(standing[j], 0.0, v_human[j]), radius_sum,
-                            walk_sigma, walk_tau, cfg)
+                            walk_sigma, walk_tau, cfg, window_scale=f[j])
     out = []
     for a, b in zip(res, pr, strict=True):
         a = a.copy()
