@@ -36,13 +36,18 @@ step), and ``var(v_H)`` the tracker's speed variance. The risk is
 
     risk = P(|dt| < w) = Phi((w - mu) / sigma) - Phi((-w - mu) / sigma)   in [0, 1].
 
-It is 0 when an agent has already cleared the crossing (``s < -d``) or when the earlier
-arrival is beyond ``horizon`` seconds. Where there is no usable crossing -- a pedestrian
-who stands, or paths within ``parallel_sin`` of parallel (head-on, or walking along the
-robot's path) -- :func:`passing_risk` scores the closest approach of the two straight
-motions instead. :func:`conflict_probability` is the last formula alone, so the
-calibration study can score variants (a zero crossing covariance, the "mean only"
-baseline) from the same terms.
+Where this gives no answer -- a pedestrian who stands, paths within ``parallel_sin`` of
+parallel (head-on, or walking along the robot's path), a crossing behind an agent
+(``s < -d``: cleared, or the lines of a shallow head-on course crossing behind the
+pedestrian), or a first arrival beyond ``horizon`` seconds -- :func:`passing_risk` scores
+the closest approach of the two straight motions instead; for straight motions at
+constant speeds the two are the same geometry, and the closest approach is defined at
+every angle. It is 0 for bodies moving apart. The robot's episode ends at its goal
+(:func:`robot_path_end`): a conflict it cannot reach before then narrows the window by
+:func:`goal_window_factor` (to nothing if the goal comes first).
+:func:`conflict_probability` is the last formula alone, so the calibration study can
+score variants (a zero crossing covariance, the "mean only" baseline) from the same
+terms.
 
 Everything above works on plain floats (one problem per call, as the environment needs
 it every step) and uses only :mod:`math`; the ``*_batch`` twins at the end of the module
