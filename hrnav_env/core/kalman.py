@@ -671,6 +671,14 @@ class AgentTracker:
 
         ``z=None`` (no measurement this step) only predicts.
         """
+        if self._scalar:
+            # the single agent's per-step cycle (the environments' hot path): the same
+            # checks as predict and update, each made once
+            dt = _check_dt(dt)
+            self._predict_fast(dt)
+            if z is not None:
+                self._update_fast(z)
+            return
         self.predict(dt)
         if z is not None:
             self.update(z)
@@ -823,7 +831,8 @@ class AgentTracker:
                    [P02, P12, P22, P23], [P03, P13, P23, P33]]
 
     def _update_fast(self, z) -> None:
-        if type(z) is tuple and len(z) == 3 and all(type(t) is float for t in z):
+        if (type(z) is tuple and len(z) == 3 and type(z[0]) is float and type(z[1]) is float
+                and type(z[2]) is float):
             z0, z1, z2 = z  # the env's sensor hands plain floats
         elif type(z) is np.ndarray and z.shape == (3,) and z.dtype == np.float64:
             z0, z1, z2 = z.tolist()

@@ -241,9 +241,12 @@ class HRCrossingEnv(gym.Env):
                                               self._k.walk[1], risk_cfg.robot_heading_rate)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
-        res = CrossingState._make(self._estimator.scalar(m, hv, pv, ph, trig))
-        walking = vh >= self._min_ped_speed
-        self._crossing = res._replace(valid=res.valid and walking)
+        xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = self._estimator.scalar(m, hv, pv, ph,
+                                                                              trig)
+        # a standing pedestrian has no path to cross (built directly: namedtuple's _make
+        # and _replace cost more than the estimate's arithmetic)
+        res = self._crossing = CrossingState(xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a,
+                                             valid and vh >= self._min_ped_speed)
         self._conflict = self._risk_terms(self._v_cmd)
         self._risk = self._conflict.risk
         if self._conflict.applies:
@@ -307,8 +310,10 @@ class HRCrossingEnv(gym.Env):
             vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h,
                                       self._risk, xr, yr, c, s, inv_d, self._k.inv_t,
                                       oc.std_scale, oc.crossing_covariance)
-        obs = np.array(vals, dtype=np.float32)
-        return obs.clip(-1.0, 1.0, out=obs)
+        # clipped as floats, then converted: float32 rounding keeps the order and +-1, so
+        # this equals clipping the float32 array (and costs less than ndarray.clip)
+        return np.array([-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in vals],
+                        dtype=np.float32)
 
     def _info(self, terms: dict, risk: float) -> dict:
         w = self.world
