@@ -148,7 +148,9 @@ def linearize(m, s, active, tol):
         for b in active:
             if b > a:
                 continue
-            c = s[(a, b)]
+            c = s.get((a, b))
+            if c is None:  # a structural zero (block_entries): the term vanishes
+                continue
             if a == b:
                 pxx += j0[a] * j0[a] * c
                 pxy += j0[a] * j1[a] * c
@@ -161,21 +163,40 @@ def linearize(m, s, active, tol):
     return xc, yc, pxx, pxy, pyy, s_r, s_h, s_ang, valid
 
 
+def _image(cr, sr, ch, sh, xr, yr, xh, yh, tol, inv=None, dx=None, dy=None):
+    """The crossing ``(x_c, y_c)`` of one sigma point: :func:`_crossing`'s first two
+    outputs by the same operations. ``inv`` (1 / the safe sine), ``dx`` and ``dy`` are
+    passed when the point's offsets leave them as they are at the centre (the same
+    inputs give the same bits), and not recomputed."""
+    if inv is None:
+        inv = 1.0 / _safe_denominator(cr * sh - sr * ch, tol)
+    if dx is None:
+        dx = xh - xr
+    if dy is None:
+        dy = yh - yr
+    s_r = (dx * sh - dy * ch) * inv
+    return xr + s_r * cr, yr + s_r * sr
+
+
 def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
     """Sigma-point crossing (eq 37-42) from entry arrays and the Cholesky entries.
 
     Moments accumulate around the centre image as in
-    :func:`hrnav_env.core.sigma_points.moments_around_centre`.
+    :func:`hrnav_env.core.sigma_points.moments_around_centre`. An entry missing from
+    ``L`` is a structural zero (:func:`block_entries`): the points along that column do
+    not move that input, and what depends only on unmoved inputs is the centre's.
     """
     cr, sr, ch, sh = _trig(m)
-    x0, y0, s_r, s_h, s_ang, _ = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
+    x0, y0, s_r, s_h, s_ang, inv0 = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
     valid = (np.abs(s_ang) >= tol) & (s_r >= 0.0) & (s_h >= 0.0)
+    dx0 = m[4] - m[2]
+    dy0 = m[5] - m[3]
     k = len(active)
     zero = np.zeros_like(x0)
     sdx, sdy, sxx, sxy, syy = (zero.copy() for _ in range(5))
     root = math.sqrt(c_spread)
     for q in range(k):
-        off = {active[r]: root * L[(r, q)] for r in range(q, k)}
+        off = {active[r]: root * L[(r, q)] for r in range(q, k) if (r, q) in L}
         if 0 in off:
             crp, srp, crm, srm = rotated_pair(cr, sr, np.cos(off[0]), np.sin(off[0]))
         else:
@@ -189,8 +210,12 @@ def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
         pos = [off.get(i) for i in range(2, 6)]
         plus = [m[i + 2] if p is None else m[i + 2] + p for i, p in enumerate(pos)]
         minus = [m[i + 2] if p is None else m[i + 2] - p for i, p in enumerate(pos)]
-        ax, ay = _crossing(crp, srp, chp, shp, *plus, tol)[:2]
-        bx, by = _crossing(crm, srm, chm, shm, *minus, tol)[:2]
+        # the centre's pieces where this column leaves their inputs alone
+        inv = inv0 if 0 not in off and 1 not in off else None
+        dx = dx0 if pos[0] is None and pos[2] is None else None
+        dy = dy0 if pos[1] is None and pos[3] is None else None
+        ax, ay = _image(crp, srp, chp, shp, *plus, tol, inv, dx, dy)
+        bx, by = _image(crm, srm, chm, shm, *minus, tol, inv, dx, dy)
         ax, ay, bx, by = ax - x0, ay - y0, bx - x0, by - y0
         sdx += ax + bx
         sdy += ay + by
@@ -249,6 +274,37 @@ def block_entries(cov: np.ndarray):
             or not np.array_equal(h10, flat[:, 10]) or not np.array_equal(h20, flat[:, 11])
             or not np.array_equal(h21, flat[:, 29])):
         return None
+    return _block_factor(hv, pv, h00, h10, h20, h11, h21, h22)
+
+
+def block_cov(hv, pv: float, ph: np.ndarray) -> np.ndarray:
+    """:func:`hrnav_env.core.fastpath.block_cov` for a batch: the ``(M, 6, 6)`` input
+    covariance of robot heading variances ``hv`` (M,), position variance ``pv`` and the
+    pedestrians' ``(phi_H, x_H, y_H)`` blocks ``ph`` (M, 3, 3) at (1, 4, 5)."""
+    C = np.zeros((len(ph), 6, 6))
+    C[:, 0, 0] = hv
+    C[:, 2, 2] = C[:, 3, 3] = pv
+    C[:, [[1], [4], [5]], [1, 4, 5]] = ph
+    return C
+
+
+def block_factor(hv, pv: float, ph: np.ndarray):
+    """:func:`block_entries` of :func:`block_cov` ``(hv, pv, ph)``, from the blocks
+    themselves: the same entry arrays and factor (the same numbers), or None under the
+    same conditions (``ph`` not exactly symmetric, a pivot not clearly positive)."""
+    h00, h10, h20 = ph[:, 0, 0], ph[:, 1, 0], ph[:, 2, 0]
+    h11, h21, h22 = ph[:, 1, 1], ph[:, 2, 1], ph[:, 2, 2]
+    if (not np.array_equal(h10, ph[:, 0, 1]) or not np.array_equal(h20, ph[:, 0, 2])
+            or not np.array_equal(h21, ph[:, 1, 2])):
+        return None
+    m = len(ph)
+    return _block_factor(np.broadcast_to(np.asarray(hv, dtype=np.float64), (m,)),
+                         np.full(m, float(pv)), h00, h10, h20, h11, h21, h22)
+
+
+def _block_factor(hv, pv, h00, h10, h20, h11, h21, h22):
+    """The entry arrays and the written-out factor of :func:`block_entries` from the
+    distinct entries of the two blocks; None unless every pivot is clearly positive."""
     if not ((hv > 0.0).all() and (pv > 0.0).all() and (h00 > 0.0).all()):
         return None
     l11 = np.sqrt(h00)
@@ -262,12 +318,10 @@ def block_entries(cov: np.ndarray):
     b = h22 - l51 * l51 - l54 * l54
     if not (b > 1e-12 * h22).all():
         return None
-    zero = np.zeros(len(flat))
-    s = {(i, j): zero for i, j in _PAIRS}
-    s.update({(0, 0): hv, (2, 2): pv, (3, 3): pv, (1, 1): h00, (4, 1): h10, (5, 1): h20,
-              (4, 4): h11, (5, 4): h21, (5, 5): h22})
+    # the structural zeros are left out: the kernels skip the terms they would add
+    s = {(0, 0): hv, (2, 2): pv, (3, 3): pv, (1, 1): h00, (4, 1): h10, (5, 1): h20,
+         (4, 4): h11, (5, 4): h21, (5, 5): h22}
     r = np.sqrt(pv)
-    L = {(i, j): zero for i, j in _PAIRS}
-    L.update({(0, 0): np.sqrt(hv), (1, 1): l11, (2, 2): r, (3, 3): r, (4, 1): l41,
-              (5, 1): l51, (4, 4): l44, (5, 4): l54, (5, 5): np.sqrt(b)})
+    L = {(0, 0): np.sqrt(hv), (1, 1): l11, (2, 2): r, (3, 3): r, (4, 1): l41,
+         (5, 1): l51, (4, 4): l44, (5, 4): l54, (5, 5): np.sqrt(b)}
     return s, L

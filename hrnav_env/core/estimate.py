@@ -276,6 +276,10 @@ class CrossingEstimator:
       (:func:`~hrnav_env.core.fastpath.heading_trig`) when the caller has them. Floats.
     * ``batch(mean, cov)`` -- ``M`` problems, ``mean (M, 6)`` and ``cov (M, 6, 6)``.
       Arrays of shape (M,).
+    * ``batch_blocks(m, hv, pv, ph)`` -- ``batch`` of the block covariance
+      (:func:`~hrnav_env.core.batched.block_cov`) given by its blocks, as ``scalar`` takes
+      it: ``m`` the six input arrays (M,), ``hv`` (M,), ``pv`` a float, ``ph (M, 3, 3)``.
+      The same numbers as ``batch`` without building and re-reading the 6x6 matrices.
 
     Linearization (eq 13-24, 29-33) and sigma points (eq 37-42) use the registry's
     kernels (:mod:`hrnav_env.core.registry`); the fuzzy methods (eq 25-26, 54-57) and
@@ -329,6 +333,16 @@ class CrossingEstimator:
         if res is not None:
             return res
         return _tuple_of_arrays([estimate_crossing(mean, cov, self.method, **self.params)])
+
+    def batch_blocks(self, m, hv, pv: float, ph: np.ndarray) -> tuple:
+        """``batch`` of :func:`~hrnav_env.core.batched.block_cov` ``(hv, pv, ph)`` with
+        the inputs' means ``m`` (six arrays of shape (M,), paper order); class docstring."""
+        if self.spec.batch is not None:
+            blocks = batched.block_factor(hv, pv, ph)
+            if blocks is not None:
+                s, L = blocks
+                return self.spec.batch(list(m), s, L, ALL_INPUTS, self.tol, self.weights)
+        return self.batch(np.stack(m, axis=-1), batched.block_cov(hv, pv, ph))
 
     def _batch_whole(self, mean: np.ndarray, cov: np.ndarray) -> tuple:
         return _tuple_of_arrays([estimate_crossing(mean[j], cov[j], self.method, **self.params)

@@ -743,14 +743,17 @@ class AgentTracker:
             raise ValueError("state_tuple needs a single agent (no batch)")
         return tuple(self._filter._mean.tolist())
 
-    def speed_and_variance(self) -> tuple[float, float]:
-        """The speed estimate (m/s) and its variance ((m/s)^2) as floats; single agent only."""
+    def speed_and_variance(self):
+        """The speed estimate (m/s) and its variance ((m/s)^2): floats for a single agent,
+        arrays of the batch shape (copies) for a batch."""
         self._require()
         if self._scalar:
             return self._x[3], self._P[3][3]
-        if self.batch_shape != ():
-            raise ValueError("speed_and_variance needs a single agent (no batch)")
-        return float(self._filter._mean[3]), float(self._filter._cov[3, 3])
+        f = self._filter
+        if self.batch_shape == ():
+            return float(f._mean[3]), float(f._cov[3, 3])
+        # only the speed entries: the mean and cov properties would copy the whole state
+        return f._mean[..., 3].copy(), f._cov[..., 3, 3].copy()
 
     # -- scalar fast path -------------------------------------------------------------------
 

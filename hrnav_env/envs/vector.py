@@ -349,8 +349,8 @@ class HRCrossingVectorEnv(VectorEnv):
         if self._tracker is not None:
             hp, ph = self._tracker.heading_position_cov()
             hp, ph = hp[pick], ph[pick]
-            mean, cov = self._tracker.mean, self._tracker.cov
-            vh, var_v = mean[pick, 3], cov[pick, 3, 3]
+            vh, var_v = self._tracker.speed_and_variance()
+            vh, var_v = vh[pick], var_v[pick]
         else:
             hp = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             ph = np.broadcast_to(self._sensor_cov, (len(hp), 3, 3)).copy()
@@ -375,14 +375,10 @@ class HRCrossingVectorEnv(VectorEnv):
                                                     self._k.walk[1], rk.robot_heading_rate)
         # 6-input covariance (phi_R, phi_H, x_R, y_R, x_H, y_H): robot odometry and the
         # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
-        C = np.zeros((len(phr), 6, 6))
-        C[:, 0, 0] = hv
-        C[:, 2, 2] = C[:, 3, 3] = pv
-        hb = [1, 4, 5]
-        C[:, [[1], [4], [5]], hb] = ph
-        C[:, 1, 1] = phh_var
-        m = np.stack((phr, phh, xr, yr, xh, yh), axis=-1)
-        xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate(m, C)
+        grown = ph.copy()
+        grown[:, 0, 0] = phh_var
+        xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate(
+            (phr, phh, xr, yr, xh, yh), hv, pv, grown)
         valid = valid & (vh >= cfg.estimator.min_speed)
 
         s = self._s
@@ -400,10 +396,11 @@ class HRCrossingVectorEnv(VectorEnv):
         s["t_r"][pick] = np.where(c.applies, c.t_robot, t_r)
         s["t_h"][pick] = np.where(c.applies, c.t_human, s_h / vh_f)
 
-    def _estimate(self, m: np.ndarray, C: np.ndarray):
-        """The crossing estimates of the ``M`` problems ``m (M, 6)``, ``C (M, 6, 6)``: the
-        configured method's batch kernel (the core's registry)."""
-        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch(m, C)
+    def _estimate(self, m, hv, pv: float, ph: np.ndarray):
+        """The crossing estimates of the ``M`` problems of input means ``m`` (six arrays
+        (M,)) and the block covariance of ``hv``, ``pv`` and ``ph (M, 3, 3)``: the
+        configured method's batch kernel (the core's registry, ``batch_blocks``)."""
+        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch_blocks(m, hv, pv, ph)
         return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
 
     def _risk_terms(self, v_cmd: np.ndarray, pick=slice(None)) -> ConflictRisk:

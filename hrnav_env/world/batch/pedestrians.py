@@ -173,8 +173,11 @@ def crowd_push(x: np.ndarray, y: np.ndarray, ex: np.ndarray, ey: np.ndarray,
     # pair terms as [j, e, i]: neighbour j of pedestrian i in env e, ``(dx, dy)`` from j
     # to i. j leads so the sum over neighbours adds contiguous blocks (numpy is slow at
     # reducing a short last axis); in-place steps keep the temporaries few.
-    dx = x[None, :, :] - x.T[:, :, None]
-    dy = y[None, :, :] - y.T[:, :, None]
+    # (x.T repeated along i, then subtracted from x broadcast over j: numpy's broadcast of
+    # a length-1 last axis is slow, a repeat is not)
+    n, k = x.shape
+    dx = np.subtract(x, x.T.repeat(k).reshape(k, n, k))
+    dy = np.subtract(y, y.T.repeat(k).reshape(k, n, k))
     d = dx * dx
     d += dy * dy
     np.sqrt(d, out=d)
@@ -198,7 +201,17 @@ def crowd_push(x: np.ndarray, y: np.ndarray, ex: np.ndarray, ey: np.ndarray,
     d *= pc.crowd_strength
     dx *= d
     dy *= d
-    return np.where(moving, dx.sum(axis=0), 0.0), np.where(moving, dy.sum(axis=0), 0.0)
+    return (np.where(moving, _sum_leading(dx), 0.0),
+            np.where(moving, _sum_leading(dy), 0.0))
+
+
+def _sum_leading(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=0)`` bit for bit (numpy adds the blocks of a leading axis one after the
+    other), in fewer passes for the short leading axis of the pair terms."""
+    out = a[0] + a[1] if len(a) > 1 else a[0].copy()
+    for j in range(2, len(a)):
+        out += a[j]
+    return out
 
 
 class CrowdWalker(PedestrianModel):

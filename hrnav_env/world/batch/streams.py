@@ -61,7 +61,7 @@ class ProcessNoise:
         return self.buf[i, 0]
 
     def _refill(self, i: int) -> None:
-        self.buf[i] = self.gens[i].standard_normal(self.buf.shape[1:])
+        self.gens[i].standard_normal(out=self.buf[i])
         self.idx[i] = 0
 
     def take(self) -> np.ndarray:
@@ -105,7 +105,8 @@ class MeasurementNoise:
         if full.any():
             for j in np.flatnonzero(full).tolist():
                 i = int(rows[j, 0])
-                self.buf[i] = self.rngs[i].standard_normal(self.block)
+                # drawn into the row in place: the same normals as a fresh array's
+                self.rngs[i].standard_normal(out=self.buf[i])
                 idx[j] = 0
         out = self.buf[rows, idx[:, None] + np.arange(count)]
         idx += count
