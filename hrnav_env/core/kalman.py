@@ -1006,16 +1006,14 @@ def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpd
     y0 = wrap_angle(z[:, 0] - phi)
     y1 = z[:, 1] - x
     y2 = z[:, 2] - y
-    gain = np.empty((len(mean), 4, 3))
+    g = []  # the gain's entries, row-major, as contiguous arrays
     for i in range(4):  # row i of K solves S k_i = (P[i][0], P[i][1], P[i][2])
         f0 = c[4 * i] * i00
         f1 = (c[4 * i + 1] - m10 * f0) * i11
         k2 = (c[4 * i + 2] - m20 * f0 - m21 * f1) * i22 * i22
         k1 = (f1 - m21 * k2) * i11
-        gain[:, i, 0] = (f0 - m10 * k1 - m20 * k2) * i00
-        gain[:, i, 1] = k1
-        gain[:, i, 2] = k2
-    g = gain.reshape(-1, 12).T
+        g += [(f0 - m10 * k1 - m20 * k2) * i00, k1, k2]
+    gain = np.stack(g, axis=-1).reshape(-1, 4, 3)
     new = np.empty_like(mean)
     new[:, 0] = wrap_angle(phi + g[0] * y0 + g[1] * y1 + g[2] * y2)
     new[:, 1] = x + g[3] * y0 + g[4] * y1 + g[5] * y2

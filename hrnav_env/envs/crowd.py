@@ -128,28 +128,37 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         c, sn, head = self._robot_block()
         if oc.observe_crossing and oc.crossing_covariance:
             head.append(self._env_risk())
-        head = np.stack(head, axis=-1)
+        n_head = len(head)
+        width = len(self.observation_names)
+        n_row = len(crowd_observation_names(1, oc.observe_crossing,
+                                            oc.crossing_covariance)) - n_head
 
-        # per-pedestrian rows (M = N K) in each robot's frame
+        # per-pedestrian rows (M = N K) in each robot's frame, written into one matrix
+        rows = np.empty((n * k, n_row))
+        rows[:, 0] = 1.0  # the slot's mask
         cr, sr = np.repeat(c, k), np.repeat(sn, k)
-        cols = [np.ones(n * k),
-                *self._pedestrian_block(cr, sr, np.repeat(self.world.robots.v, k))]
-        rows = np.stack(cols, axis=-1)
+        for j, col in enumerate(
+                self._pedestrian_block(cr, sr, np.repeat(self.world.robots.v, k)), start=1):
+            rows[:, j] = col
         if oc.observe_crossing:
-            feats = crossing_features_batch(
+            crossing_features_batch(
                 s["valid"], s["xc"], s["yc"], s["pxx"], s["pxy"], s["pyy"], s["s_r"],
                 s["s_h"], s["t_r"], s["t_h"], s["risk"], s["xr"], s["yr"], cr, sr,
-                self._k.inv_d, self._k.inv_t, oc.std_scale, oc.crossing_covariance)
-            rows = np.concatenate([rows, feats], axis=-1)
-        rows = rows.reshape(n, k, -1)
+                self._k.inv_d, self._k.inv_t, oc.std_scale, oc.crossing_covariance,
+                out=rows[:, 1 + len(PEDESTRIAN_NAMES):])
 
+        # the slots: each env's rows in risk order (one gather of whole rows); empty
+        # slots stay zero
         order = self._order()
         used = min(k, n_slots)
-        slots = np.zeros((n, n_slots, rows.shape[-1]))
-        slots[:, :used] = np.take_along_axis(rows, order[:, :used, None], axis=1)
+        obs = np.zeros((n, width))
+        for j, col in enumerate(head):
+            obs[:, j] = col
+        pick = (np.arange(n)[:, None] * k + order[:, :used]).reshape(-1)
+        obs[:, n_head:n_head + used * n_row] = rows[pick].reshape(n, used * n_row)
         self._slots[:] = -1
         self._slots[:, :used] = order[:, :used]
-        obs = np.concatenate([head, slots.reshape(n, -1)], axis=-1).astype(np.float32)
+        obs = obs.astype(np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
 
     def _info(self, terms: dict, mask: np.ndarray, reset: bool = False) -> dict:

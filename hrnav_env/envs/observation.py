@@ -108,11 +108,18 @@ def crossing_features(
 
 def crossing_features_batch(
     valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h, risk, rx, ry, c, s, inv_d: float,
-    inv_t: float, std_scale: float, with_cov: bool,
+    inv_t: float, std_scale: float, with_cov: bool, out: np.ndarray | None = None,
 ) -> np.ndarray:
     """:func:`crossing_features` for arrays of shape ``(...,)``: shape ``(..., 7)`` or
-    ``(..., 11)`` (``with_cov``), before clipping; the same numbers row by row."""
+    ``(..., 11)`` (``with_cov``), before clipping; the same numbers row by row.
+
+    ``out`` (float64, that shape; e.g. a column block of a larger observation) receives
+    the entries and is returned; by default a new array.
+    """
     valid = np.asarray(valid, dtype=bool)
+    n_cols = 11 if with_cov else 7
+    if out is None:
+        out = np.empty((*valid.shape, n_cols))
     dx, dy = np.subtract(xc, rx), np.subtract(yc, ry)
     cols = [
         (c * dx + s * dy) * inv_d,
@@ -121,7 +128,7 @@ def crossing_features_batch(
         np.multiply(s_h, inv_d),
         np.multiply(t_r, inv_t),
         np.multiply(t_h, inv_t),
-        np.ones(valid.shape),
+        1.0,
     ]
     invalid = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0)
     if with_cov:
@@ -136,8 +143,9 @@ def crossing_features_batch(
             rho = np.where(both, qxy / (sx * sy), 0.0)
         cols += [sx / (sx + std_scale), sy / (sy + std_scale), rho]
         invalid += (0.0, 0.0, 0.0)
-    out = np.stack(cols, axis=-1)
-    out[~valid] = invalid
+    for j, col in enumerate(cols):
+        out[..., j] = col
+    out[~valid, :len(invalid)] = invalid
     if with_cov:
-        out = np.concatenate([out, np.asarray(risk, dtype=np.float64)[..., None]], axis=-1)
+        out[..., 10] = risk  # the step's cost, shown whether or not the paths cross
     return out
