@@ -26,7 +26,7 @@ from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
-from .observation import crossing_features, observation_names
+from .observation import crossing_features, observation_names, unit_float32
 from .reward import step_reward, zero_terms
 
 
@@ -310,10 +310,7 @@ class HRCrossingEnv(gym.Env):
             vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h,
                                       self._risk, xr, yr, c, s, inv_d, self._k.inv_t,
                                       oc.std_scale, oc.crossing_covariance)
-        # clipped as floats, then converted: float32 rounding keeps the order and +-1, so
-        # this equals clipping the float32 array (and costs less than ndarray.clip)
-        return np.array([-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in vals],
-                        dtype=np.float32)
+        return unit_float32(vals)
 
     def _info(self, terms: dict, risk: float) -> dict:
         w = self.world

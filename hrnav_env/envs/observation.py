@@ -64,6 +64,17 @@ def observation_names(observe_crossing: bool, crossing_covariance: bool) -> tupl
     return names
 
 
+def unit_float32(vals: list[float]) -> np.ndarray:
+    """The observation entries ``vals`` clipped to [-1, 1] as a float32 array.
+
+    Clipped as Python floats, then converted: rounding to float32 keeps the order and
+    +-1 exactly, so this equals clipping the float32 array (NaN stays NaN), and costs
+    less than ``ndarray.clip`` on the single env's short vector.
+    """
+    return np.array([-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in vals],
+                    dtype=np.float32)
+
+
 def crossing_features(
     valid: bool, xc: float, yc: float, pxx: float, pxy: float, pyy: float,
     s_r: float, s_h: float, t_r: float, t_h: float, risk: float,
