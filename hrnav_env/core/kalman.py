@@ -673,8 +673,10 @@ class AgentTracker:
         """
         if self._scalar:
             # the single agent's per-step cycle (the environments' hot path): the same
-            # checks as predict and update, each made once
-            dt = _check_dt(dt)
+            # checks as predict and update, each made once (a positive finite float, what
+            # the envs pass, needs no conversion)
+            if not (type(dt) is float and 0.0 < dt < math.inf):
+                dt = _check_dt(dt)
             self._predict_fast(dt)
             if z is not None:
                 self._update_fast(z)

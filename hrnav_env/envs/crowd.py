@@ -173,7 +173,9 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         np.minimum(self._min_sep, sep, out=self._min_sep)
 
         def per(name):
-            return s[name].reshape(n, k).copy()
+            # a view: stack and fancy indexing copy; arrays handed out as they are are
+            # copied below
+            return s[name].reshape(n, k)
 
         pxy = per("pxy")
         cov = np.stack((per("pxx"), pxy, pxy, per("pyy")), axis=-1).reshape(n, k, 2, 2)
@@ -206,9 +208,9 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
                 "separation": sep_k.copy(),
                 "crossing_mean": mean,
                 "crossing_cov": cov,
-                "crossing_valid": per("valid"),
-                "t_robot": per("t_r"),
-                "t_human": per("t_h"),
+                "crossing_valid": per("valid").copy(),
+                "t_robot": per("t_r").copy(),
+                "t_human": per("t_h").copy(),
                 "slots": self._slots.copy(),
             },
             "robot": np.stack((R.x, R.y, w.robot_theta, R.v), axis=-1),
