@@ -229,8 +229,9 @@ class HRCrossingEnv(gym.Env):
         vh_f = vh if vh > v_min else v_min
         # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
         m = (phr, phh, xr, yr, xh, yh)
-        # the mean headings' cosines and sines, once for the look-ahead and the estimate
-        trig = heading_trig(m)
+        # the mean headings' cosines and sines, once for the look-ahead, the estimate and
+        # the observation
+        trig = self._trig = heading_trig(m)
         t_look = 0.0
         if risk_cfg.grow_to_arrival:
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
@@ -283,9 +284,10 @@ class HRCrossingEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         w = self.world
-        phr, xr, yr = self._est_robot
-        phh, xh, yh, vh = self._est_ped
-        c, s = math.cos(phr), math.sin(phr)
+        _, xr, yr = self._est_robot
+        _, xh, yh, vh = self._est_ped
+        # cos and sin of the estimated headings (robot's, pedestrian's), from _sense
+        c, s, ch, sh = self._trig
         inv_d = self._k.inv_d
         gx, gy = self._goal[0] - xr, self._goal[1] - yr
         gd = math.hypot(gx, gy)
@@ -295,8 +297,8 @@ class HRCrossingEnv(gym.Env):
             gc, gs = 1.0, 0.0
         dx, dy = xh - xr, yh - yr
         v = w.robot_v
-        rvx = vh * math.cos(phh) - v * c
-        rvy = vh * math.sin(phh) - v * s
+        rvx = vh * ch - v * c
+        rvy = vh * sh - v * s
         inv_v = self._k.inv_v
         vals = [
             gd * inv_d, gc, gs, v / self._max_v, w.robot_omega / self._max_omega,
