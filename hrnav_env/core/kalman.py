@@ -671,6 +671,16 @@ class AgentTracker:
 
         ``z=None`` (no measurement this step) only predicts.
         """
+        if self._scalar:
+            # the single agent's per-step cycle (the environments' hot path): the same
+            # checks as predict and update, each made once (a positive finite float, what
+            # the envs pass, needs no conversion)
+            if not (type(dt) is float and 0.0 < dt < math.inf):
+                dt = _check_dt(dt)
+            self._predict_fast(dt)
+            if z is not None:
+                self._update_fast(z)
+            return
         self.predict(dt)
         if z is not None:
             self.update(z)
@@ -735,14 +745,17 @@ class AgentTracker:
             raise ValueError("state_tuple needs a single agent (no batch)")
         return tuple(self._filter._mean.tolist())
 
-    def speed_and_variance(self) -> tuple[float, float]:
-        """The speed estimate (m/s) and its variance ((m/s)^2) as floats; single agent only."""
+    def speed_and_variance(self):
+        """The speed estimate (m/s) and its variance ((m/s)^2): floats for a single agent,
+        arrays of the batch shape (copies) for a batch."""
         self._require()
         if self._scalar:
             return self._x[3], self._P[3][3]
-        if self.batch_shape != ():
-            raise ValueError("speed_and_variance needs a single agent (no batch)")
-        return float(self._filter._mean[3]), float(self._filter._cov[3, 3])
+        f = self._filter
+        if self.batch_shape == ():
+            return float(f._mean[3]), float(f._cov[3, 3])
+        # only the speed entries: the mean and cov properties would copy the whole state
+        return f._mean[..., 3].copy(), f._cov[..., 3, 3].copy()
 
     # -- scalar fast path -------------------------------------------------------------------
 
@@ -823,7 +836,8 @@ class AgentTracker:
                    [P02, P12, P22, P23], [P03, P13, P23, P33]]
 
     def _update_fast(self, z) -> None:
-        if type(z) is tuple and len(z) == 3 and all(type(t) is float for t in z):
+        if (type(z) is tuple and len(z) == 3 and type(z[0]) is float and type(z[1]) is float
+                and type(z[2]) is float):
             z0, z1, z2 = z  # the env's sensor hands plain floats
         elif type(z) is np.ndarray and z.shape == (3,) and z.dtype == np.float64:
             z0, z1, z2 = z.tolist()
@@ -994,16 +1008,14 @@ def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpd
     y0 = wrap_angle(z[:, 0] - phi)
     y1 = z[:, 1] - x
     y2 = z[:, 2] - y
-    gain = np.empty((len(mean), 4, 3))
+    g = []  # the gain's entries, row-major, as contiguous arrays
     for i in range(4):  # row i of K solves S k_i = (P[i][0], P[i][1], P[i][2])
         f0 = c[4 * i] * i00
         f1 = (c[4 * i + 1] - m10 * f0) * i11
         k2 = (c[4 * i + 2] - m20 * f0 - m21 * f1) * i22 * i22
         k1 = (f1 - m21 * k2) * i11
-        gain[:, i, 0] = (f0 - m10 * k1 - m20 * k2) * i00
-        gain[:, i, 1] = k1
-        gain[:, i, 2] = k2
-    g = gain.reshape(-1, 12).T
+        g += [(f0 - m10 * k1 - m20 * k2) * i00, k1, k2]
+    gain = np.stack(g, axis=-1).reshape(-1, 4, 3)
     new = np.empty_like(mean)
     new[:, 0] = wrap_angle(phi + g[0] * y0 + g[1] * y1 + g[2] * y2)
     new[:, 1] = x + g[3] * y0 + g[4] * y1 + g[5] * y2

@@ -26,7 +26,7 @@ from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival, robot_path
 from ..world.world import World
 from . import observation as _observation_module
 from .config import HRCrossingConfig
-from .observation import crossing_features, observation_names
+from .observation import crossing_features, observation_names, unit_float32
 from .reward import step_reward, zero_terms
 
 
@@ -229,8 +229,9 @@ class HRCrossingEnv(gym.Env):
         vh_f = vh if vh > v_min else v_min
         # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
         m = (phr, phh, xr, yr, xh, yh)
-        # the mean headings' cosines and sines, once for the look-ahead and the estimate
-        trig = heading_trig(m)
+        # the mean headings' cosines and sines, once for the look-ahead, the estimate and
+        # the observation
+        trig = self._trig = heading_trig(m)
         t_look = 0.0
         if risk_cfg.grow_to_arrival:
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
@@ -241,9 +242,12 @@ class HRCrossingEnv(gym.Env):
                                               self._k.walk[1], risk_cfg.robot_heading_rate)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
-        res = CrossingState._make(self._estimator.scalar(m, hv, pv, ph, trig))
-        walking = vh >= self._min_ped_speed
-        self._crossing = res._replace(valid=res.valid and walking)
+        xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = self._estimator.scalar(m, hv, pv, ph,
+                                                                              trig)
+        # a standing pedestrian has no path to cross (built directly: namedtuple's _make
+        # and _replace cost more than the estimate's arithmetic)
+        res = self._crossing = CrossingState(xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a,
+                                             valid and vh >= self._min_ped_speed)
         self._path_end = robot_path_end(phr, xr, yr, self._goal[0], self._goal[1],
                                         self._goal_tol)
         self._conflict = self._risk_terms(self._v_cmd)
@@ -283,9 +287,10 @@ class HRCrossingEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         w = self.world
-        phr, xr, yr = self._est_robot
-        phh, xh, yh, vh = self._est_ped
-        c, s = math.cos(phr), math.sin(phr)
+        _, xr, yr = self._est_robot
+        _, xh, yh, vh = self._est_ped
+        # cos and sin of the estimated headings (robot's, pedestrian's), from _sense
+        c, s, ch, sh = self._trig
         inv_d = self._k.inv_d
         gx, gy = self._goal[0] - xr, self._goal[1] - yr
         gd = math.hypot(gx, gy)
@@ -295,8 +300,8 @@ class HRCrossingEnv(gym.Env):
             gc, gs = 1.0, 0.0
         dx, dy = xh - xr, yh - yr
         v = w.robot_v
-        rvx = vh * math.cos(phh) - v * c
-        rvy = vh * math.sin(phh) - v * s
+        rvx = vh * ch - v * c
+        rvy = vh * sh - v * s
         inv_v = self._k.inv_v
         vals = [
             gd * inv_d, gc, gs, v / self._max_v, w.robot_omega / self._max_omega,
@@ -310,8 +315,7 @@ class HRCrossingEnv(gym.Env):
             vals += crossing_features(valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h,
                                       self._risk, xr, yr, c, s, inv_d, self._k.inv_t,
                                       oc.std_scale, oc.crossing_covariance)
-        obs = np.array(vals, dtype=np.float32)
-        return obs.clip(-1.0, 1.0, out=obs)
+        return unit_float32(vals)
 
     def _info(self, terms: dict, risk: float) -> dict:
         w = self.world

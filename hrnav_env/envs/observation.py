@@ -64,6 +64,17 @@ def observation_names(observe_crossing: bool, crossing_covariance: bool) -> tupl
     return names
 
 
+def unit_float32(vals: list[float]) -> np.ndarray:
+    """The observation entries ``vals`` clipped to [-1, 1] as a float32 array.
+
+    Clipped as Python floats, then converted: rounding to float32 keeps the order and
+    +-1 exactly, so this equals clipping the float32 array (NaN stays NaN), and costs
+    less than ``ndarray.clip`` on the single env's short vector.
+    """
+    return np.array([-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in vals],
+                    dtype=np.float32)
+
+
 def crossing_features(
     valid: bool, xc: float, yc: float, pxx: float, pxy: float, pyy: float,
     s_r: float, s_h: float, t_r: float, t_h: float, risk: float,
@@ -108,11 +119,18 @@ def crossing_features(
 
 def crossing_features_batch(
     valid, xc, yc, pxx, pxy, pyy, s_r, s_h, t_r, t_h, risk, rx, ry, c, s, inv_d: float,
-    inv_t: float, std_scale: float, with_cov: bool,
+    inv_t: float, std_scale: float, with_cov: bool, out: np.ndarray | None = None,
 ) -> np.ndarray:
     """:func:`crossing_features` for arrays of shape ``(...,)``: shape ``(..., 7)`` or
-    ``(..., 11)`` (``with_cov``), before clipping; the same numbers row by row."""
+    ``(..., 11)`` (``with_cov``), before clipping; the same numbers row by row.
+
+    ``out`` (float64, that shape; e.g. a column block of a larger observation) receives
+    the entries and is returned; by default a new array.
+    """
     valid = np.asarray(valid, dtype=bool)
+    n_cols = 11 if with_cov else 7
+    if out is None:
+        out = np.empty((*valid.shape, n_cols))
     dx, dy = np.subtract(xc, rx), np.subtract(yc, ry)
     cols = [
         (c * dx + s * dy) * inv_d,
@@ -121,7 +139,7 @@ def crossing_features_batch(
         np.multiply(s_h, inv_d),
         np.multiply(t_r, inv_t),
         np.multiply(t_h, inv_t),
-        np.ones(valid.shape),
+        1.0,
     ]
     invalid = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0)
     if with_cov:
@@ -136,8 +154,9 @@ def crossing_features_batch(
             rho = np.where(both, qxy / (sx * sy), 0.0)
         cols += [sx / (sx + std_scale), sy / (sy + std_scale), rho]
         invalid += (0.0, 0.0, 0.0)
-    out = np.stack(cols, axis=-1)
-    out[~valid] = invalid
+    for j, col in enumerate(cols):
+        out[..., j] = col
+    out[~valid, :len(invalid)] = invalid
     if with_cov:
-        out = np.concatenate([out, np.asarray(risk, dtype=np.float64)[..., None]], axis=-1)
+        out[..., 10] = risk  # the step's cost, shown whether or not the paths cross
     return out
