@@ -439,9 +439,11 @@ def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list
 # functions above becomes a mask; tests/test_risk_batch.py ties each kernel to its scalar
 # twin. The scalar functions stay the per-step path of the single environment.
 
-# math.erf elementwise: numpy has no erf, and the scalar model's own erf keeps both
-# paths on the same numbers (scipy is only a development dependency)
-_erf = np.frompyfunc(math.erf, 1, 1)
+def _erf(x: np.ndarray) -> np.ndarray:
+    """math.erf elementwise: numpy has no erf, and the scalar model's own erf keeps both
+    paths on the same numbers (scipy is only a development dependency). Mapped straight
+    into a float64 array: about twice np.frompyfunc's speed, which builds objects."""
+    return np.fromiter(map(math.erf, x.ravel().tolist()), np.float64, x.size).reshape(x.shape)
 
 
 def _f64(*arrays):
@@ -475,8 +477,8 @@ def conflict_probability_batch(mu, sigma, window) -> np.ndarray:
     """:func:`conflict_probability` elementwise (``sigma > 0``)."""
     mu, sigma, window = _f64(mu, sigma, window)
     k = _SQRT1_2 / sigma
-    hi = _erf((window - mu) * k).astype(np.float64)
-    lo = _erf((-window - mu) * k).astype(np.float64)
+    hi = _erf((window - mu) * k)
+    lo = _erf((-window - mu) * k)
     return np.clip(0.5 * (hi - lo), 0.0, 1.0)
 
 
