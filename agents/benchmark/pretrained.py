@@ -16,6 +16,7 @@ entry points at ``naive.zip``.
 from __future__ import annotations
 
 import argparse
+import filecmp
 import json
 import shutil
 import sys
@@ -68,7 +69,9 @@ def package(run: Path, seed: int, dest: Path, check_episodes: int = CHECK_EPISOD
                  "metrics": rec["metrics"]}
         target = dest / file
         target.parent.mkdir(parents=True, exist_ok=True)
-        if not target.exists():
+        # a model shipped from an earlier run is replaced: the manifest's metrics are this
+        # run's (naive_shield points at the naive model copied just before)
+        if not (target.exists() and filecmp.cmp(src, target, shallow=False)):
             shutil.copyfile(src, target)
         entry["check"] = episode_outcomes(entry, target, min(check_episodes,
                                                               entry["episodes"]))
