@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,8 @@ from agents.benchmark import __main__ as cli
 from agents.benchmark import runner
 from agents.benchmark.variants import VARIANTS, training_section
 from agents.ppo import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_cli(argv, capsys):
@@ -216,3 +220,35 @@ def test_failed_trial_is_reported_and_exit_1(capsys, tmp_path, monkeypatch):
     assert res["runs"] == [] and len(res["failed"]) == 1
     assert "failed" in (tmp_path / "o/report.md").read_text().lower()
     assert np.isfinite(res["settings"]["wall_time_s"])
+
+
+def test_resume_refuses_a_model_trained_with_other_settings_and_reevaluates_a_new_model(
+        capsys, tmp_path):
+    import shutil
+
+    out = tmp_path / "bench"
+    argv = ["--quick", "--variants", "naive", "--seeds", "1", "--episodes", "3", "--no-plots",
+            "--out", str(out)]
+    code, _, _ = run_cli(argv, capsys)
+    assert code == 0
+    vdir = runner.model_run_dir(out, "HRCrossing-v0", "naive", 0) / "naive"
+    trial = runner.trial_path(out, "HRCrossing-v0", "naive", 0)
+    rec = json.loads(trial.read_text())
+    model = vdir / "model.zip"
+    assert rec["settings"]["model_sha256"] == hashlib.sha256(model.read_bytes()).hexdigest()
+
+    # another model under the same name (retrained elsewhere): its trial is evaluated again
+    other = ROOT / "agents" / "pretrained" / "benchmark" / "HRCrossing-v0" / "naive.zip"
+    shutil.copyfile(other, model)
+    code, stdout, _ = run_cli(argv, capsys)
+    assert code == 0 and "2 trials (1 done already)" in stdout, stdout  # the crowd one kept
+    again = json.loads(trial.read_text())
+    assert again["settings"]["model_sha256"] == hashlib.sha256(other.read_bytes()).hexdigest()
+
+    # ppo.yaml changed since the model was trained: refused with the folder named, exit 1
+    section = json.loads((vdir / runner.SECTION_FILE).read_text())
+    section["learning_rate"] = 0.123
+    (vdir / runner.SECTION_FILE).write_text(json.dumps(section))
+    code, stdout, err = run_cli(argv, capsys)
+    assert code == 1
+    assert "other PPO settings" in stdout + err and "learning_rate" in stdout + err

@@ -28,6 +28,7 @@ the same records and files). Each job pins torch to ``threads`` threads (and
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import sys
@@ -125,10 +126,17 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
 
 
 def _fingerprint(job: dict) -> dict:
-    """What a finished trial's result must match to be reused."""
+    """What a finished trial's result must match to be reused: its settings and, for a
+    learned variant, the SHA-256 of the model file it evaluated (a retrained model is
+    evaluated again)."""
     keys = ("env_id", "variant", "seed", "episodes", "seed_start", "shield", "env_kwargs",
             "timesteps", "train_seed")
-    return json.loads(json.dumps({k: job.get(k) for k in keys}))
+    out = {k: job.get(k) for k in keys}
+    if job.get("model_path"):
+        model = Path(job["model_path"])
+        out["model_sha256"] = (hashlib.sha256(model.read_bytes()).hexdigest()
+                               if model.is_file() else None)
+    return json.loads(json.dumps(out))
 
 
 def finished(job: dict) -> dict | None:
@@ -146,6 +154,52 @@ def finished(job: dict) -> dict | None:
     return rec
 
 
+#: The training section a model folder was (or is being) trained with, written into it
+#: before training starts: a resumed benchmark refuses to reuse or continue a model that
+#: ``ppo.yaml`` has since changed under it.
+SECTION_FILE = "benchmark_section.json"
+
+
+def _plain(obj):
+    return json.loads(json.dumps(obj, default=str))
+
+
+def _recorded_section(job: dict):
+    """The section recorded in the job's model folder (None: no record), or an exception
+    instance when the record cannot be read."""
+    path = Path(job["run_dir"]) / job["train"] / SECTION_FILE
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        return exc
+
+
+def check_section(job: dict) -> None:
+    """Record the job's training section in its model folder, or raise TrainingError when
+    the folder holds a model trained with another one (folders from before the record
+    existed are taken as they are)."""
+    from ..ppo import TrainingError
+
+    vdir = Path(job["run_dir"]) / job["train"]
+    path = vdir / SECTION_FILE
+    want = _plain(job["section"])
+    have = _recorded_section(job)
+    if isinstance(have, Exception):
+        raise TrainingError(f"unreadable {path}: {have}")
+    if have is not None:
+        if have != want:
+            keys = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            raise TrainingError(
+                f"the model in {vdir} was trained with other PPO settings than ppo.yaml's "
+                f"now (they differ in {', '.join(keys)}); delete that folder to retrain it, "
+                "or benchmark into another --out")
+        return
+    vdir.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(want, indent=1))
+
+
 def model_done(job: dict) -> bool:
     """Whether a training job's model is complete at its target already."""
     from ..ppo import TrainingError, read_state
@@ -155,8 +209,10 @@ def model_done(job: dict) -> bool:
         st = read_state(vdir)
     except TrainingError:
         return False
+    recorded = _recorded_section(job)
     return bool(st and st.get("completed") and int(st["num_timesteps"]) >= job["timesteps"]
-                and (vdir / "model.zip").exists())
+                and (vdir / "model.zip").exists()
+                and (recorded is None or recorded == _plain(job["section"])))
 
 
 def _quiet(msg: str) -> None:
@@ -173,6 +229,7 @@ def run_training_job(job: dict, threads: int = 1, log: Callable[[str], None] = p
     head = {"env_id": job["env_id"], "model": job["model"], "seed": job["seed"]}
     tag = f"[{job['env_id']} {job['model']} seed {job['seed']}]"
     try:
+        check_section(job)
         if model_done(job):
             return {**head, "skipped": True, "wall_s": 0.0}
         check_resumable(job["train"], job["section"], job["run_dir"])
