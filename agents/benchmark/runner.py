@@ -39,6 +39,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..evaluation import EVAL_SEED_START
+from ..runs import plain
 from ..variants import VARIANTS, shield_threshold, training_section
 
 #: Training seed of seed index ``k``: ``TRAIN_SEED_STRIDE * k`` (runs' env seeds disjoint).
@@ -160,10 +161,6 @@ def finished(job: dict) -> dict | None:
 SECTION_FILE = "benchmark_section.json"
 
 
-def _plain(obj):
-    return json.loads(json.dumps(obj, default=str))
-
-
 def _recorded_section(job: dict):
     """The section recorded in the job's model folder (None: no record), or an exception
     instance when the record cannot be read."""
@@ -184,7 +181,7 @@ def check_section(job: dict) -> None:
 
     vdir = Path(job["run_dir"]) / job["train"]
     path = vdir / SECTION_FILE
-    want = _plain(job["section"])
+    want = plain(job["section"])
     have = _recorded_section(job)
     if isinstance(have, Exception):
         raise TrainingError(f"unreadable {path}: {have}")
@@ -212,7 +209,7 @@ def model_done(job: dict) -> bool:
     recorded = _recorded_section(job)
     return bool(st and st.get("completed") and int(st["num_timesteps"]) >= job["timesteps"]
                 and (vdir / "model.zip").exists()
-                and (recorded is None or recorded == _plain(job["section"])))
+                and (recorded is None or recorded == plain(job["section"])))
 
 
 def _quiet(msg: str) -> None:
