@@ -69,7 +69,7 @@ import numpy as np
 
 from hrnav_env.calibration.metrics import max_bin_gap, reliability_table, wilson_bounds
 from hrnav_env.core._checks import check_bool, check_positive
-from hrnav_env.safety.risk import conflict_event
+from hrnav_env.safety.risk import conflict_event, event_known
 
 #: Default personal-space distance (m) between body surfaces for the compliance metric.
 PERSONAL_DISTANCE = 0.5
@@ -313,8 +313,7 @@ def cost_event_pairs(costs, gaps, truncated: bool, dt: float, margin: float,
     window = math.ceil(horizon / dt)
     events = np.array(conflict_event(gap.tolist(), margin, window)[1:], dtype=bool)
     if check_bool(truncated, "truncated"):
-        t = (np.arange(n) + 1) * dt
-        keep = t <= n * dt - horizon
+        keep = event_known(n, dt, horizon)
         return cost[keep], events[keep]
     return cost, events
 

@@ -395,3 +395,26 @@ def test_robot_path_end_is_where_the_straight_path_enters_the_goal_disc():
             assert end == pytest.approx(s[inside[0]], abs=2e-3)
             kinds["inside" if inside[0] == 0 else "ahead"] += 1
     assert min(kinds.values()) >= 10, kinds
+
+
+def test_event_known_marks_the_steps_no_continuation_can_change():
+    # oracle: continue a cut episode in many random ways; a step is known exactly when its
+    # conflict_event is the same in every continuation (dt, horizon exact in binary)
+    from hrnav_env.safety import event_known
+
+    rng = np.random.default_rng(13)
+    dt, horizon, margin = 0.25, 2.0, 0.2
+    window = math.ceil(horizon / dt)
+    for n in (3, 8, 9, 20):
+        gaps = rng.uniform(0.1, 1.0, n + 1).tolist()  # reset + n steps, some below margin
+        outcomes = [conflict_event(gaps + rng.uniform(0.0, 1.0, 12).tolist(), margin,
+                                   window)[1:n + 1] for _ in range(300)]
+        fixed = np.all(np.array(outcomes) == outcomes[0], axis=0)
+        known = event_known(n, dt, horizon)
+        assert known.shape == (n,)
+        # a known step never changes; an unknown one changes in some continuation unless
+        # its own window already holds a conflict
+        assert np.all(fixed[known])
+        ahead = np.array(outcomes[0])
+        assert np.all(fixed[~known] <= ahead[~known])
+        assert known.sum() == max(0, n - window)

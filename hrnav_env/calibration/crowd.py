@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cli import check_output_dir, jsonable
-from ..safety.risk import conflict_event
+from ..safety.risk import conflict_event, event_known
 from .metrics import summarize_probabilities
 from .study import POLICIES, TEST_SEED_START, policy_action
 
@@ -74,9 +74,7 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
         g = np.array(gaps)  # (steps + 1, K)
         events = np.array([conflict_event(g[:, k].tolist(), margin, window)
                            for k in range(g.shape[1])]).T[1:]
-        n = len(costs)
-        t = (np.arange(n) + 1) * base.control_dt
-        seen = t <= n * base.control_dt - horizon  # the whole window lies in the episode
+        seen = event_known(len(costs), base.control_dt, horizon)
         # An episode cut by the time limit leaves every later conflict unknown. One ended
         # by a collision leaves the *other* pedestrians' later conflicts unknown; the
         # collision is a conflict, so the combined event and the hit pedestrian's are

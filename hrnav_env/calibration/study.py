@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..safety.risk import conflict_event
+from ..safety.risk import conflict_event, event_known
 
 #: First seed of the episodes the risk model's free parameter is fitted on.
 FIT_SEED_START = 2_000_000
@@ -182,7 +182,6 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
         gaps = [info["separation"]]
         robot_xy = [info["robot"][:2]]
         ped_xy = [info["pedestrian"]["true"][:2]]
-        start = len(rows["cost"])
         truncated = terminated = False
         k = 0
         while not (terminated or truncated):
@@ -195,10 +194,8 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
             ped_xy.append(info["pedestrian"]["true"][:2])
         out.collisions += bool(info["collision"])
         events = conflict_event(gaps, margin, window)[1:]
-        t_end = k * env.control_dt
-        times = rows["time"][start:]
         # a time limit leaves what would have happened next unknown for the last steps
-        known = [not truncated or t <= t_end - horizon for t in times]
+        known = event_known(k, env.control_dt, horizon) if truncated else [True] * k
         pts, found, at_r, at_h = realised_crossings(np.array(robot_xy), np.array(ped_xy))
         rows["event"].extend(events)
         rows["known"].extend(known)

@@ -10,6 +10,7 @@ from .risk import (
     conflict_probability_batch,
     conflict_risk,
     conflict_risk_batch,
+    event_known,
     goal_window_factor,
     goal_window_factor_batch,
     passing_risk,
@@ -37,7 +38,7 @@ def __getattr__(name):
 __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWrapper",
            "SafetyShield", "VectorCostPenaltyReward", "VectorSafetyShield", "arrival_risk",
            "arrival_risk_batch", "conflict_event", "conflict_probability",
-           "conflict_probability_batch", "conflict_risk", "conflict_risk_batch",
+           "conflict_probability_batch", "conflict_risk", "conflict_risk_batch", "event_known",
            "goal_window_factor", "goal_window_factor_batch",
            "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch",
            "robot_path_end", "robot_path_end_batch"]

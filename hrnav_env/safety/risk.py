@@ -433,6 +433,16 @@ def conflict_event(gaps, margin: float, window_steps: int | None = None) -> list
     return out
 
 
+def event_known(n_steps: int, dt: float, horizon: float) -> np.ndarray:
+    """Which of an episode's steps ``1..n_steps`` have their :func:`conflict_event` fully
+    inside the episode: step ``k`` (time ``k dt``) looks ``horizon`` seconds ahead, so
+    after a time-limit cut only ``k dt <= n_steps dt - horizon`` are known. Boolean
+    array of length ``n_steps``; an episode that *ended* (goal or collision) knows all
+    its steps' events, which the caller decides."""
+    t = (np.arange(n_steps) + 1) * dt
+    return t <= n_steps * dt - horizon
+
+
 # -- batched kernels ---------------------------------------------------------------------
 # The same formulas on numpy arrays (any leading shape, broadcast together), for the vector
 # environment: one call scores N envs (x K pedestrians). Every branch of the scalar
