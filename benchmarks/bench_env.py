@@ -46,6 +46,23 @@ def time_env(env, steps: int, resets: int):
     return t_step, t_reset
 
 
+def time_goal_seeking(env, steps: int) -> float:
+    """Per-step time of ``env`` (through ``gym.make``) driven to its goal at full speed by
+    the calibration study's non-reactive policy, resetting at each episode's end: the
+    states training sees, where random actions mostly leave the robot pinned to a wall and
+    the pedestrian standing at its goal."""
+    from hrnav_env.calibration.study import policy_action
+
+    max_omega = env.unwrapped.config.robot.max_omega
+    state = {"obs": env.reset(seed=0)[0]}
+
+    def step():
+        obs, _, term, trunc, _ = env.step(policy_action(state["obs"], 1.0, True, max_omega))
+        state["obs"] = env.reset()[0] if term or trunc else obs
+
+    return per_call(step, steps)
+
+
 def bare_pymunk(steps: int) -> float:
     import pymunk
 
@@ -87,6 +104,8 @@ def main(argv=None) -> int:
         if method in ("linearization", "sigma_point"):
             t_s, t_r = time_env(env, n, max(50, resets // 10))
             rows.append((f"HRCrossing-v0 {method} (gym.make wrappers)", t_s, t_r))
+            rows.append((f"HRCrossing-v0 {method} (gym.make, to the goal)",
+                         time_goal_seeking(env, n), float("nan")))
             base = env.unwrapped
             base.reset(seed=0)
             w = base.world
