@@ -162,15 +162,17 @@ SECTION_FILE = "benchmark_section.json"
 
 
 def _recorded_section(job: dict):
-    """The section recorded in the job's model folder (None: no record), or an exception
-    instance when the record cannot be read."""
+    """The section recorded in the job's model folder (None: no record); TrainingError
+    when the record cannot be read."""
+    from ..ppo import TrainingError
+
     path = Path(job["run_dir"]) / job["train"] / SECTION_FILE
     if not path.exists():
         return None
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        return exc
+        raise TrainingError(f"unreadable {path}: {exc}") from exc
 
 
 def check_section(job: dict) -> None:
@@ -180,11 +182,8 @@ def check_section(job: dict) -> None:
     from ..ppo import TrainingError
 
     vdir = Path(job["run_dir"]) / job["train"]
-    path = vdir / SECTION_FILE
     want = plain(job["section"])
     have = _recorded_section(job)
-    if isinstance(have, Exception):
-        raise TrainingError(f"unreadable {path}: {have}")
     if have is not None:
         if have != want:
             keys = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
@@ -194,7 +193,7 @@ def check_section(job: dict) -> None:
                 "or benchmark into another --out")
         return
     vdir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(want, indent=1))
+    (vdir / SECTION_FILE).write_text(json.dumps(want, indent=1))
 
 
 def model_done(job: dict) -> bool:
@@ -204,9 +203,9 @@ def model_done(job: dict) -> bool:
     vdir = Path(job["run_dir"]) / job["train"]
     try:
         st = read_state(vdir)
+        recorded = _recorded_section(job)
     except TrainingError:
         return False
-    recorded = _recorded_section(job)
     return bool(st and st.get("completed") and int(st["num_timesteps"]) >= job["timesteps"]
                 and (vdir / "model.zip").exists()
                 and (recorded is None or recorded == plain(job["section"])))

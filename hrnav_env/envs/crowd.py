@@ -65,9 +65,8 @@ ROBOT_NAMES = BASE_NAMES[:5]
 PEDESTRIAN_NAMES = BASE_NAMES[5:]
 
 
-def crowd_observation_names(n_slots: int, observe_crossing: bool,
-                            crossing_covariance: bool) -> tuple[str, ...]:
-    """Names of the HRCrowd-v0 observation entries, in order (module docstring)."""
+def _head_and_slot_names(observe_crossing: bool, crossing_covariance: bool):
+    """The robot block's entry names and one pedestrian slot's (module docstring)."""
     slot = ("mask", *PEDESTRIAN_NAMES)
     head = ROBOT_NAMES
     if observe_crossing:
@@ -75,6 +74,13 @@ def crowd_observation_names(n_slots: int, observe_crossing: bool,
         if crossing_covariance:
             slot += COVARIANCE_NAMES
             head += ("risk",)
+    return head, slot
+
+
+def crowd_observation_names(n_slots: int, observe_crossing: bool,
+                            crossing_covariance: bool) -> tuple[str, ...]:
+    """Names of the HRCrowd-v0 observation entries, in order (module docstring)."""
+    head, slot = _head_and_slot_names(observe_crossing, crossing_covariance)
     return head + tuple(f"slot{j}_{name}" for j in range(n_slots) for name in slot)
 
 
@@ -106,6 +112,9 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         self.n_slots = self.config.slots
         self.observation_names = crowd_observation_names(self.n_slots, oc.observe_crossing,
                                                          oc.crossing_covariance)
+        # entries per pedestrian slot (also the width of the per-pedestrian rows)
+        self._slot_width = len(_head_and_slot_names(oc.observe_crossing,
+                                                    oc.crossing_covariance)[1])
         self.single_observation_space = spaces.Box(-1.0, 1.0, (len(self.observation_names),),
                                                    dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -128,10 +137,8 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
         c, sn, head = self._robot_block()
         if oc.observe_crossing and oc.crossing_covariance:
             head.append(self._env_risk())
-        n_head = len(head)
+        n_head, n_row = len(head), self._slot_width
         width = len(self.observation_names)
-        n_row = len(crowd_observation_names(1, oc.observe_crossing,
-                                            oc.crossing_covariance)) - n_head
 
         # per-pedestrian rows (M = N K) in each robot's frame, written into one matrix
         rows = np.empty((n * k, n_row))
@@ -224,8 +231,8 @@ def riskiest_pedestrian_columns(observe_crossing: bool, crossing_covariance: boo
     """Indices of an HRCrowd-v0 observation that form HRCrossing-v0's observation (same
     options) of the riskiest pedestrian (slot 0), its ``risk`` entry being the crowd's
     combined cost: robot block 0-4, then slot 0's pedestrian and crossing entries."""
-    head = 6 if observe_crossing and crossing_covariance else 5
-    n_slot = len(crowd_observation_names(1, observe_crossing, crossing_covariance)) - head
+    head, n_slot = (len(names) for names in _head_and_slot_names(observe_crossing,
+                                                                  crossing_covariance))
     cols = list(range(5)) + list(range(head + 1, head + n_slot))  # slot 0 without its mask
     if observe_crossing and crossing_covariance:
         cols[-1] = 5  # the crowd's cost in HRCrossing-v0's risk entry
@@ -246,8 +253,6 @@ class RiskiestPedestrianView(gym.ObservationWrapper):
 
     def observation(self, observation):
         return np.asarray(observation)[..., self._cols]
-
-
 
 
 class HRCrowdEnv(gym.Env):

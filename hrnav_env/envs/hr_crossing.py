@@ -249,7 +249,7 @@ class HRCrossingEnv(gym.Env):
         res = self._crossing = CrossingState(xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a,
                                              valid and vh >= self._min_ped_speed)
         self._path_end = robot_path_end(phr, xr, yr, self._goal[0], self._goal[1],
-                                        self._goal_tol)
+                                        self._goal_tol, trig[:2])
         self._conflict = self._risk_terms(self._v_cmd)
         self._risk = self._conflict.risk
         if self._conflict.applies:

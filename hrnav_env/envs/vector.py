@@ -389,10 +389,12 @@ class HRCrossingVectorEnv(VectorEnv):
                             ("pyy", pyy), ("s_r", s_r), ("s_h", s_h), ("valid", valid),
                             ("lookahead", t_look)):
             s[name][pick] = value
+        # one robot per env: its path's end once per env, shared by the env's K rows
         R = w.robots
-        s["path_end"][pick] = robot_path_end_batch(
-            phr, xr, yr, np.repeat(R.goal_x, k)[pick], np.repeat(R.goal_y, k)[pick],
-            cfg.robot.goal_tolerance)
+        env_rows = slice(None) if ids is None else ids
+        s["path_end"][pick] = np.repeat(robot_path_end_batch(
+            phr[::k], xr[::k], yr[::k], R.goal_x[env_rows], R.goal_y[env_rows],
+            cfg.robot.goal_tolerance), k)
         self._ped_cov[pick] = ph
         v_cmd = np.repeat(self._v_cmd, k)[pick]
         c = self._risk_terms(v_cmd, pick)

@@ -183,7 +183,7 @@ def conflict_probability(mu: float, sigma: float, window: float) -> float:
 
 
 def robot_path_end(phi: float, x: float, y: float, goal_x: float, goal_y: float,
-                   goal_tolerance: float) -> float:
+                   goal_tolerance: float, trig=None) -> float:
     """How far (m) the robot drives along its heading ``phi`` from ``(x, y)`` before its
     episode ends at the goal: where the straight line first enters the disc of radius
     ``goal_tolerance`` (m) around ``(goal_x, goal_y)``; 0 inside the disc, ``inf`` when
@@ -191,9 +191,10 @@ def robot_path_end(phi: float, x: float, y: float, goal_x: float, goal_y: float,
 
     The risk model's robot holds its command, so this is as far as its path goes: the
     episode (and with it every later step's event, :func:`conflict_event`) stops there.
+    ``trig``: ``(cos, sin)`` of ``phi`` when the caller has them.
     """
     gx, gy = goal_x - x, goal_y - y
-    c, s = math.cos(phi), math.sin(phi)
+    c, s = (math.cos(phi), math.sin(phi)) if trig is None else trig
     along = gx * c + gy * s
     across = gy * c - gx * s
     rest = goal_tolerance * goal_tolerance - across * across
@@ -215,9 +216,8 @@ def _arrival(
     """:func:`arrival_risk`, or None where it gives no risk: the paths are within
     ``cfg.parallel_sin`` of parallel, the crossing is behind an agent (``s < -d``) or
     the earlier arrival beyond the horizon. :func:`conflict_risk` then scores the
-    closest approach instead: on a
-    shallow-angled (e.g. head-on) course the lines may cross behind the pedestrian, or
-    far ahead, while the bodies meet within seconds."""
+    closest approach instead: on a shallow-angled (e.g. head-on) course the lines may
+    cross behind the pedestrian, or far ahead, while the bodies meet within seconds."""
     cr, sr = math.cos(phi_robot), math.sin(phi_robot)
     ch, sh = math.cos(phi_human), math.sin(phi_human)
     sin_a = cr * sh - sr * ch
@@ -271,6 +271,18 @@ def arrival_risk(
     return NO_RISK if res is None else res
 
 
+def _relative_motion(phi_robot: float, x_robot: float, y_robot: float, phi_human: float,
+                     x_human: float, y_human: float, v_cmd: float, v_human: float):
+    """Pedestrian minus robot for two straight motions at constant speeds (the robot at
+    ``v_cmd`` along ``phi_robot``, floored at 0): ``(rx, ry, wx, wy, w2, vr)``, relative
+    position, relative velocity, its squared norm and the robot's speed. The closest
+    approach is at ``t* = -(r . w) / w2``."""
+    vr = v_cmd if v_cmd > 0.0 else 0.0
+    wx = v_human * math.cos(phi_human) - vr * math.cos(phi_robot)
+    wy = v_human * math.sin(phi_human) - vr * math.sin(phi_robot)
+    return x_human - x_robot, y_human - y_robot, wx, wy, wx * wx + wy * wy, vr
+
+
 def passing_risk(
     phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
     var_pos_robot: float, phi_human: float, x_human: float, y_human: float, cov_pos_human,
@@ -300,12 +312,8 @@ def passing_risk(
     d)`` (:func:`goal_window_factor`).
     """
     d = radius_sum + cfg.margin
-    cr, sr = math.cos(phi_robot), math.sin(phi_robot)
-    rx, ry = x_human - x_robot, y_human - y_robot
-    vr = v_cmd if v_cmd > 0.0 else 0.0
-    wx = v_human * math.cos(phi_human) - vr * cr
-    wy = v_human * math.sin(phi_human) - vr * sr
-    w2 = wx * wx + wy * wy
+    rx, ry, wx, wy, w2, vr = _relative_motion(phi_robot, x_robot, y_robot, phi_human,
+                                              x_human, y_human, v_cmd, v_human)
     dist = math.hypot(rx, ry)
     if w2 < 1e-12:  # neither moves relative to the other: a conflict only if it is now
         return NO_RISK if dist >= d else ConflictRisk(1.0, dist, 0.0, d, 0.0, 0.0, 0.0, 0.0,
@@ -350,13 +358,11 @@ def goal_window_factor(phi_robot: float, x_robot: float, y_robot: float,
     """
     if path_end == math.inf:
         return 1.0
-    vr = v_cmd if v_cmd > 0.0 else 0.0
-    wx = v_human * math.cos(phi_human) - vr * math.cos(phi_robot)
-    wy = v_human * math.sin(phi_human) - vr * math.sin(phi_robot)
-    w2 = wx * wx + wy * wy
+    rx, ry, wx, wy, w2, _ = _relative_motion(phi_robot, x_robot, y_robot, phi_human,
+                                             x_human, y_human, v_cmd, v_human)
     if w2 < 1e-12:  # no relative motion: touching now or never, the goal changes nothing
         return 1.0
-    t_star = -((x_human - x_robot) * wx + (y_human - y_robot) * wy) / w2
+    t_star = -(rx * wx + ry * wy) / w2
     t_end = robot_arrival(path_end, v0_robot, v_cmd, accel, cfg.v_min)[0]
     if t_end >= t_star:
         return 1.0
@@ -570,6 +576,15 @@ def arrival_risk_batch(
                           radius_sum, accel, cfg, window_scale)[0]
 
 
+def _relative_motion_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_human, v_cmd,
+                           v_human):
+    """:func:`_relative_motion` elementwise (float64 arrays)."""
+    vr = np.where(v_cmd > 0.0, v_cmd, 0.0)
+    wx = v_human * np.cos(phi_human) - vr * np.cos(phi_robot)
+    wy = v_human * np.sin(phi_human) - vr * np.sin(phi_robot)
+    return x_human - x_robot, y_human - y_robot, wx, wy, wx * wx + wy * wy, vr
+
+
 def passing_risk_batch(
     phi_robot, x_robot, y_robot, var_phi_robot, var_pos_robot, phi_human, x_human, y_human,
     cov_pos_human, var_phi_human, v_cmd, v_human, radius_sum: float, walk_sigma: float,
@@ -585,12 +600,8 @@ def passing_risk_batch(
         y_human, var_phi_human, v_cmd, v_human, cov[..., 0, 0], cov[..., 0, 1],
         cov[..., 1, 1])
     d = radius_sum + cfg.margin
-    cr, sr = np.cos(phi_robot), np.sin(phi_robot)
-    rx, ry = x_human - x_robot, y_human - y_robot
-    vr = np.where(v_cmd > 0.0, v_cmd, 0.0)
-    wx = v_human * np.cos(phi_human) - vr * cr
-    wy = v_human * np.sin(phi_human) - vr * sr
-    w2 = wx * wx + wy * wy
+    rx, ry, wx, wy, w2, vr = _relative_motion_batch(phi_robot, x_robot, y_robot, phi_human,
+                                                    x_human, y_human, v_cmd, v_human)
     dist = np.hypot(rx, ry)
     still = w2 < 1e-12  # neither moves relative to the other: a conflict only if it is now
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -628,15 +639,13 @@ def goal_window_factor_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_
     (phi_robot, x_robot, y_robot, phi_human, x_human, y_human, v0_robot, v_cmd, v_human,
      path_end) = _f64(phi_robot, x_robot, y_robot, phi_human, x_human, y_human, v0_robot,
                       v_cmd, v_human, path_end)
-    vr = np.where(v_cmd > 0.0, v_cmd, 0.0)
-    wx = v_human * np.cos(phi_human) - vr * np.cos(phi_robot)
-    wy = v_human * np.sin(phi_human) - vr * np.sin(phi_robot)
-    w2 = wx * wx + wy * wy
+    rx, ry, wx, wy, w2, _ = _relative_motion_batch(phi_robot, x_robot, y_robot, phi_human,
+                                                   x_human, y_human, v_cmd, v_human)
     finite = np.isfinite(path_end)
     t_end = robot_arrival_batch(np.where(finite, path_end, 0.0), v0_robot, v_cmd, accel,
                                 cfg.v_min)[0]
     with np.errstate(divide="ignore", invalid="ignore"):  # rows without relative motion
-        t_star = -((x_human - x_robot) * wx + (y_human - y_robot) * wy) / w2
+        t_star = -(rx * wx + ry * wy) / w2
         q = (t_star - t_end) * np.sqrt(w2) / (radius_sum + cfg.margin)
         f = np.where(q < 1.0, np.sqrt(np.maximum(1.0 - q * q, 0.0)), 0.0)
     return np.where(finite & (w2 >= 1e-12) & (t_end < t_star), f, 1.0)
