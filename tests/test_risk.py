@@ -367,6 +367,97 @@ def test_conflict_risk_agrees_with_straight_motions_at_every_angle_and_goal():
     assert min(checked.values()) >= 15, checked
 
 
+def _first_contact_braking(p_r, u_r, v0, accel, p_h, u_h, v_h, d, t_max):
+    """Oracle for a stopping robot: it brakes from ``v0`` at ``accel`` to rest and stands;
+    the pedestrian walks straight. First time within ``d`` (None if never), the smallest
+    distance, and the smallest distance while the robot still moves."""
+    t = np.linspace(0.0, t_max, 200_001)
+    t_stop = v0 / accel
+    s = np.where(t < t_stop, v0 * t - 0.5 * accel * t * t, v0 * v0 / (2 * accel))
+    dx = p_h[0] + t * v_h * u_h[0] - (p_r[0] + s * u_r[0])
+    dy = p_h[1] + t * v_h * u_h[1] - (p_r[1] + s * u_r[1])
+    dist = np.hypot(dx, dy)
+    inside = np.flatnonzero(dist < d)
+    braking = dist[t < t_stop]
+    return ((t[inside[0]] if len(inside) else None), float(dist.min()),
+            float(braking.min()) if len(braking) else math.inf)
+
+
+def test_a_stopping_robot_is_scored_standing_at_its_stopping_point():
+    # oracle: a robot commanded below v_min brakes to rest and stands; with (almost) no
+    # uncertainty the risk is 1 exactly when the walking pedestrian comes within d of it.
+    # Before, the speed floor had it creep onto every crossing ahead (a waiting robot was
+    # charged for conflicts that never came).
+    from hrnav_env.safety import conflict_risk, conflict_risk_batch
+
+    rng = np.random.default_rng(13)
+    cfg = RiskConfig(sigma_floor=1e-3, horizon=1000.0)
+    d = RADII + cfg.margin
+    accel = 1.0
+    zero_cov = [[0.0] * 3 for _ in range(3)]
+    checked = {"ahead_clear": 0, "contact": 0, "clear": 0, "moving": 0}
+    rows = []
+    for _ in range(500):
+        phi_r = rng.uniform(-math.pi, math.pi)
+        u_r = np.array([math.cos(phi_r), math.sin(phi_r)])
+        v0 = 0.0 if rng.random() < 0.4 else rng.uniform(0.1, 1.2)
+        v_cmd = rng.uniform(0.0, 0.099)
+        v_h = rng.uniform(0.4, 1.4)
+        stop = v0 * v0 / (2 * accel) * u_r
+        # the pedestrian aims at the stopping point, give or take, or crosses the robot's
+        # path a little ahead of it (out of reach of a robot that stands)
+        if rng.random() < 0.5:
+            target = stop + rng.normal(0, 0.8, 2)
+        else:
+            target = stop + rng.uniform(d + 0.3, 4.0) * u_r
+        phi_h = rng.uniform(-math.pi, math.pi)
+        u_h = np.array([math.cos(phi_h), math.sin(phi_h)])
+        p_h = target - v_h * rng.uniform(2.0, 8.0) * u_h
+        if np.hypot(*p_h) < d + 0.5:
+            continue
+        den = u_h[0] * u_r[1] - u_h[1] * u_r[0]
+        if abs(den) < 1e-6:
+            continue
+        s_h = ((0.0 - p_h[0]) * u_r[1] - (0.0 - p_h[1]) * u_r[0]) / den
+        xc, yc = p_h + s_h * u_h
+        t_first, dmin, dmin_braking = _first_contact_braking(
+            np.zeros(2), u_r, v0, accel, p_h, u_h, v_h, d, 40.0)
+        if abs(dmin - d) < 0.05 * d or dmin_braking < d + 0.05:
+            continue  # grazing, or close while still braking (the model's approximation)
+        res = conflict_risk(xc, yc, 0.0, 0.0, 0.0, phi_r, 0.0, 0.0, 0.0, 0.0, phi_h,
+                            p_h[0], p_h[1], zero_cov, v0, v_cmd, v_h, 0.0, RADII, accel,
+                            0.1, 0.0, 1.0, cfg)
+        if t_first is not None:
+            assert res.risk > 1 - 1e-6, (phi_r, phi_h, p_h, v0, v_h)
+            checked["contact"] += 1
+        else:
+            assert res.risk < 1e-6, (phi_r, phi_h, p_h, v0, v_h)
+            checked["clear"] += 1
+            # crossing the robot's line ahead of where it stands, within the horizon
+            checked["ahead_clear"] += bool(s_h > 0 and np.hypot(xc, yc) > d)
+        checked["moving"] += v0 > 0
+        rows.append((xc, yc, phi_r, phi_h, p_h[0], p_h[1], v0, v_cmd, v_h, res.risk))
+    assert min(checked.values()) >= 20, checked
+    # the batch kernel stands the same robots at the same points
+    xc, yc, phr, phh, xh, yh, v0, vc, vh, risk = map(np.array, zip(*rows, strict=True))
+    n = len(rows)
+    batch = conflict_risk_batch(xc, yc, 0.0, 0.0, 0.0, phr, 0.0, 0.0, 0.0, 0.0, phh, xh, yh,
+                                np.zeros((n, 3, 3)), v0, vc, vh, 0.0, RADII, accel, 0.1, 0.0,
+                                1.0, cfg)
+    np.testing.assert_allclose(batch.risk, risk, rtol=0, atol=1e-12)
+    assert batch.passing[batch.applies].all() and batch.applies.sum() >= 20
+
+
+def test_a_stopping_robot_reaches_its_goal_only_within_its_braking_distance():
+    from hrnav_env.safety import halted_robot
+
+    # 1 m/s at 1 m/s^2: it stops 0.5 m on, at (0.5, 0) facing +x
+    assert halted_robot(0.0, 0.0, 0.0, 1.0, 1.0, 0.3) == (0.5, 0.0, 0.0, 0.3)
+    x, y, v, end = halted_robot(0.0, 0.0, 0.0, 1.0, 1.0, 0.8)
+    assert (x, y, v) == (0.5, 0.0, 0.0) and end == math.inf
+    assert halted_robot(math.pi / 2, 1.0, 2.0, -0.3, 1.0, 0.0) == (1.0, 2.0, 0.0, 0.0)
+
+
 def test_robot_path_end_is_where_the_straight_path_enters_the_goal_disc():
     # oracle: walk the heading line in 1 mm steps and find the first point within the
     # goal tolerance; inf when no point of the forward ray is

@@ -196,7 +196,8 @@ def test_conflict_risk_batch_dispatches_as_the_scalar():
     ch = np.zeros((M, 3, 3))
     ch[:, 0, 0] = rng.uniform(1e-4, 1e-2, M)
     ch[:, 1, 1], ch[:, 2, 2] = rng.uniform(1e-4, 1e-2, (2, M))
-    v0, vc = rng.uniform(0, 1.2, (2, M))
+    v0 = rng.uniform(0, 1.2, M)
+    vc = _pick(rng, rng.uniform(0, 1.2, M), rng.uniform(0, 0.1, M))  # stopping robots too
     vh = _pick(rng, rng.uniform(0.3, 1.8, M), rng.uniform(0, 0.09, M))
     var_v = rng.uniform(0, 0.05, M)
     # where the robot's episode ends: never, before, or somewhere along the way
@@ -209,7 +210,8 @@ def test_conflict_risk_batch_dispatches_as_the_scalar():
                          var_v[i], 0.6, 1.0, 0.1, 0.1, 1.0, CFG, path_end=float(end[i]))
            for i in range(M)]
     _compare_risk(batch, ref)
-    assert batch.passing.sum() > 1000 and (batch.applies & ~batch.passing).sum() > 300
+    assert batch.passing.sum() > 1000 and (batch.applies & ~batch.passing).sum() > 150
+    assert (batch.applies & (vc < CFG.v_min)).sum() > 300
     # the goal cut some risks that the same problems have without it
     free = conflict_risk_batch(xc, yc, cxx, cxy, cyy, phr, xr, yr, 4e-4, 4e-4, phh, xh, yh,
                                ch, v0, vc, vh, var_v, 0.6, 1.0, 0.1, 0.1, 1.0, CFG)

@@ -13,6 +13,8 @@ from .risk import (
     event_known,
     goal_window_factor,
     goal_window_factor_batch,
+    halted_robot,
+    halted_robot_batch,
     passing_risk,
     passing_risk_batch,
     robot_arrival,
@@ -39,6 +41,6 @@ __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWr
            "SafetyShield", "VectorCostPenaltyReward", "VectorSafetyShield", "arrival_risk",
            "arrival_risk_batch", "conflict_event", "conflict_probability",
            "conflict_probability_batch", "conflict_risk", "conflict_risk_batch", "event_known",
-           "goal_window_factor", "goal_window_factor_batch",
-           "passing_risk", "passing_risk_batch", "robot_arrival", "robot_arrival_batch",
-           "robot_path_end", "robot_path_end_batch"]
+           "goal_window_factor", "goal_window_factor_batch", "halted_robot",
+           "halted_robot_batch", "passing_risk", "passing_risk_batch", "robot_arrival",
+           "robot_arrival_batch", "robot_path_end", "robot_path_end_batch"]

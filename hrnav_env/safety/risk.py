@@ -42,7 +42,9 @@ parallel (head-on, or walking along the robot's path), a crossing behind an agen
 pedestrian), or a first arrival beyond ``horizon`` seconds -- :func:`passing_risk` scores
 the closest approach of the two straight motions instead; for straight motions at
 constant speeds the two are the same geometry, and the closest approach is defined at
-every angle. It is 0 for bodies moving apart. The robot's episode ends at its goal
+every angle. It is 0 for bodies moving apart. A robot commanded below ``v_min`` is
+stopping: it stands at its stopping point (:func:`halted_robot`) and the closest approach
+is scored with it standing there. The robot's episode ends at its goal
 (:func:`robot_path_end`): a conflict it cannot reach before then narrows the window by
 :func:`goal_window_factor` (to nothing if the goal comes first).
 :func:`conflict_probability` is the last formula alone, so the calibration study can
@@ -370,6 +372,27 @@ def goal_window_factor(phi_robot: float, x_robot: float, y_robot: float,
     return math.sqrt(1.0 - q * q) if q < 1.0 else 0.0
 
 
+def halted_robot(phi_robot: float, x_robot: float, y_robot: float, v0_robot: float,
+                 accel: float, path_end: float) -> tuple[float, float, float, float]:
+    """Where a robot commanded below ``v_min`` stands: ``(x, y, 0.0, path_end)``.
+
+    :func:`robot_arrival` floors the commanded speed at ``v_min`` so that an arrival time
+    stays finite; for a robot that is stopping, that models a creep onto every crossing
+    ahead of it, and a robot waiting for a crowd to pass would be charged for conflicts
+    that never come. A stopping robot instead brakes at ``accel`` from ``v0_robot`` and
+    stands at its stopping point ``x + v0^2 / (2 accel) u`` (``u`` its heading); the risk
+    is the closest approach of the pedestrian to a robot standing there
+    (:func:`passing_risk` with ``v_cmd = 0``). Its episode ends at the goal only if the
+    goal comes within the braking distance: ``path_end`` beyond it becomes ``inf``. (The
+    robot is placed at its stopping point at once: the braking lasts ``v0 / accel``, under
+    a second at the default limits.)
+    """
+    v0 = v0_robot if v0_robot > 0.0 else 0.0
+    d_stop = v0 * v0 / (2.0 * accel)
+    return (x_robot + d_stop * math.cos(phi_robot), y_robot + d_stop * math.sin(phi_robot),
+            0.0, path_end if path_end <= d_stop else math.inf)
+
+
 def conflict_risk(
     xc: float, yc: float, cov_xx: float, cov_xy: float, cov_yy: float,
     phi_robot: float, x_robot: float, y_robot: float, var_phi_robot: float,
@@ -379,9 +402,11 @@ def conflict_risk(
     *, path_end: float = math.inf,
 ) -> ConflictRisk:
     """The step's risk: :func:`arrival_risk` where the paths cross usably, else
-    :func:`passing_risk` -- the pedestrian stands (``v_human < walking_speed``), or
-    :func:`arrival_risk` gives no risk (parallel paths, the crossing behind an agent or
-    beyond the horizon, the episode ending at the goal first): for straight motions at
+    :func:`passing_risk` -- the pedestrian stands (``v_human < walking_speed``), the robot
+    is stopping (``v_cmd < cfg.v_min``: it stands at its stopping point,
+    :func:`halted_robot`), or :func:`arrival_risk` gives no risk (parallel paths, the
+    crossing behind an agent or beyond the horizon, the episode ending at the goal first):
+    for straight motions at
     constant speeds the two are the same geometry (``|dt| < w`` exactly when the miss
     distance is below ``d``), and the closest approach stays well defined where the
     crossing point is not (a shallow-angled head-on course).
@@ -395,12 +420,16 @@ def conflict_risk(
     touch).
     """
     standing = v_human < walking_speed
+    halted = v_cmd < cfg.v_min
+    if halted:
+        x_robot, y_robot, v_cmd, path_end = halted_robot(phi_robot, x_robot, y_robot,
+                                                         v0_robot, accel, path_end)
     f = goal_window_factor(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
                            v0_robot, v_cmd, 0.0 if standing else v_human, radius_sum, accel,
                            cfg, path_end)
     if f == 0.0:
         return NO_RISK
-    if not standing:
+    if not (standing or halted):
         res = _arrival(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot,
                        phi_human, x_human, y_human, v0_robot, v_cmd, v_human, var_v_human,
                        radius_sum, accel, cfg, f)
@@ -651,6 +680,17 @@ def goal_window_factor_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_
     return np.where(finite & (w2 >= 1e-12) & (t_end < t_star), f, 1.0)
 
 
+def halted_robot_batch(halted, phi_robot, x_robot, y_robot, v0_robot, v_cmd, accel: float,
+                       path_end):
+    """:func:`halted_robot` on the rows where ``halted``; the other rows pass through:
+    ``(x, y, v_cmd, path_end)`` arrays."""
+    v0 = np.where(v0_robot > 0.0, v0_robot, 0.0)
+    d_stop = np.where(halted, v0 * v0 / (2.0 * accel), 0.0)
+    return (x_robot + d_stop * np.cos(phi_robot), y_robot + d_stop * np.sin(phi_robot),
+            np.where(halted, 0.0, v_cmd),
+            np.where(halted & (path_end > d_stop), np.inf, path_end))
+
+
 def conflict_risk_batch(
     xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, var_phi_robot,
     var_pos_robot, phi_human, x_human, y_human, cov_human, v0_robot, v_cmd, v_human,
@@ -660,9 +700,13 @@ def conflict_risk_batch(
     """:func:`conflict_risk` elementwise (1-D problems; ``cov_human`` of shape (M, 3, 3)):
     :func:`arrival_risk_batch` on every row, :func:`passing_risk_batch` on the rows
     without a usable crossing."""
-    phi_robot, phi_human, v_human, v_cmd, path_end = _f64(phi_robot, phi_human, v_human,
-                                                          v_cmd, path_end)
+    phi_robot, phi_human, v_human, v_cmd, path_end, x_robot, y_robot, v0_robot = _f64(
+        phi_robot, phi_human, v_human, v_cmd, path_end, x_robot, y_robot, v0_robot)
     standing = v_human < walking_speed
+    halted = v_cmd < cfg.v_min
+    if halted.any():  # halted_robot's standing robot, on the rows that stop
+        x_robot, y_robot, v_cmd, path_end = halted_robot_batch(
+            halted, phi_robot, x_robot, y_robot, v0_robot, v_cmd, accel, path_end)
     f = goal_window_factor_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_human,
                                  v0_robot, v_cmd, np.where(standing, 0.0, v_human),
                                  radius_sum, accel, cfg, path_end)
@@ -673,7 +717,7 @@ def conflict_risk_batch(
     if gone.any():
         res = _masked(res.applies & ~gone, np.where(gone, 0.0, res.risk), tuple(res[1:-2]),
                       False)
-    passing = (standing | undefined) & ~gone
+    passing = (standing | undefined | halted) & ~gone
     if not passing.any():
         return res
     j = np.flatnonzero(passing)
