@@ -66,7 +66,9 @@ risk_aware:
   # and the default time penalty (-0.01 per step) PPO learns to stand still before it
   # ever reaches the goal (the 5-seed run before this block: 22 % success, 77 % timeouts)
   # although "wait, then drive" succeeds in 100 % of the episodes; waiting at the start
-  # costs an episode cost of ~6 (GoToGoal: ~27). A lighter penalty alone still froze
+  # costs an episode cost of ~6 (GoToGoal: ~27; with the cost that stands a stopping robot
+  # at its stopping point, 5.4 for "wait 10 s, then GoToGoal", 100 % success, fit seeds).
+  # A lighter penalty alone still froze
   # (0.3: no success in 92k steps); with a time penalty of 0.05 per step, standing still
   # for the whole episode costs as much as a collision (probe, seed 0: 85 % training
   # success after 150k steps).
@@ -94,7 +96,8 @@ lagrangian:
   lambda_lr: 0.02
   lambda_max: 10.0
   # HRCrowd-v0: the budget above is out of reach in a crowd (a robot that waits at its
-  # start until the crowd has passed accrues an episode cost of ~6), so the multiplier ran
+  # start until the crowd has passed accrues an episode cost of ~6; 5.4 since a stopping
+  # robot is scored standing, which keeps "wait, then drive" within 6), so the multiplier ran
   # to lambda_max and the policy froze (0-6 % success over 5 seeds). Budget 6, and the
   # multiplier starts at 0 and rises slowly, so the policy learns to reach the goal before
   # the penalty bites (probe, seed 0: 96 % training success, 4 % collisions at 150k steps).
