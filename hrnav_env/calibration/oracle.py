@@ -170,8 +170,8 @@ class _Sampler:
     def __init__(self, record, policy: str, seeds, continuations: int, stride: int,
                  reseed_copies: bool, entropy: int):
         self.record, self.policy, self.seeds = record, policy, list(seeds)
-        self.m, self.stride, self.reseed, self.entropy = continuations, stride, \
-            reseed_copies, entropy
+        self.m, self.stride = continuations, stride
+        self.reseed, self.entropy = reseed_copies, entropy
         self.pol_id = list(POLICIES).index(policy)
         self.rows: dict[str, list] = {"row": [], "p_oracle": [], "m_known": []}
 
