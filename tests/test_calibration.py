@@ -108,3 +108,36 @@ def test_cli_rejects_an_unwritable_out(capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(["--episodes", "1", "--out", str(blocker / "sub")])
     assert exc.value.code == 2 and "--out" in capsys.readouterr().err
+
+
+def test_scheduled_policies_stand_while_they_wait_then_drive():
+    import math
+
+    from hrnav_env.calibration.study import POLICIES, policy_action, scheduled_action
+
+    obs = np.zeros(9, np.float32)
+    obs[1], obs[2] = 0.6, 0.8  # goal bearing: ahead and to the left
+    wait = POLICIES["wait_then_go"]
+    for t in (0.0, 1.0, wait.wait - 1e-9):
+        np.testing.assert_array_equal(scheduled_action(wait, obs, t, 1.5), [-1.0, 0.0])
+    np.testing.assert_array_equal(scheduled_action(wait, obs, wait.wait, 1.5),
+                                  policy_action(obs, wait.speed, wait.steer, 1.5))
+    assert POLICIES["stand"].wait == math.inf
+    np.testing.assert_array_equal(scheduled_action(POLICIES["stand"], obs, 1e6, 1.5),
+                                  [-1.0, 0.0])
+
+
+def test_stopping_part_scores_a_robot_that_never_moves(tmp_path):
+    from hrnav_env.calibration.report import StudyConfig, run_study
+
+    with pytest.raises(ValueError, match="stopping"):
+        StudyConfig(stopping=("moonwalk",))
+    cfg = StudyConfig(episodes=2, methods=("sigma_point",), noise_levels=(), scenarios=(),
+                      workers=1)
+    res = run_study(cfg, log=lambda *_: None)
+    s = res["stopping"]["stand"]["sigma_point"]
+    assert s["episodes"] == 2 and s["probability"]["n"] > 0
+    r = rollout(Condition("crossing", 0.1, "stand"), "sigma_point", [TEST_SEED_START])
+    assert (r["v_cmd"] == 0.0).all() and r.n > 50
+    # the risk of a standing robot is a closest approach, wherever the model applies
+    assert (r["passing"] | ~r["applies"]).all()

@@ -34,7 +34,7 @@ import numpy as np
 from ..cli import check_output_dir, jsonable
 from ..safety.risk import conflict_event, event_known
 from .metrics import summarize_probabilities
-from .study import POLICIES, TEST_SEED_START, policy_action
+from .study import POLICIES, TEST_SEED_START, scheduled_action
 
 #: Which predictions are scored against which event (module docstring).
 SCORES = ("combined", "max", "per_pedestrian")
@@ -52,7 +52,7 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
         raise ValueError(f"policy must be one of {sorted(POLICIES)}; got {policy!r}")
     env = gym.make("HRCrowd-v0", **env_kwargs)
     base = env.unwrapped
-    speed, steer = POLICIES[policy]
+    pol = POLICIES[policy]
     cfg = base.config
     margin, horizon = cfg.risk.margin, cfg.risk.horizon
     window = math.ceil(horizon / base.control_dt)
@@ -65,7 +65,8 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
         costs, risks = [], []
         terminated = truncated = False
         while not (terminated or truncated):
-            a = policy_action(np.concatenate([obs[:5], pad]), speed, steer, cfg.robot.max_omega)
+            a = scheduled_action(pol, np.concatenate([obs[:5], pad]),
+                                 len(costs) * base.control_dt, cfg.robot.max_omega)
             obs, _, terminated, truncated, info = env.step(a)
             costs.append(info["cost"])
             risks.append(info["pedestrians"]["risk"])

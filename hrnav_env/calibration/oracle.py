@@ -55,7 +55,14 @@ from . import study as _study
 from .baselines import mean_only_risk
 from .metrics import bootstrap_ci, summarize_probabilities
 from .report import PRIMARY, TARGETS
-from .study import POLICIES, TEST_SEED_START, Condition, policy_action, rollout
+from .study import (
+    POLICIES,
+    PRIMARY_POLICIES,
+    TEST_SEED_START,
+    Condition,
+    rollout,
+    scheduled_action,
+)
 
 #: Entropy of the continuations' seeds; each continuation's seed also holds the policy,
 #: the episode seed, the step and its index, so no two continuations share a stream and
@@ -130,21 +137,27 @@ def reseed(env, seed) -> int:
 
 # ------------------------------------------------------------------ continuations
 
-def continue_gaps(env, policy: str, steps: int) -> tuple[list[float], bool]:
-    """Drive ``env`` (unwrapped, mid-episode) on with the non-reactive ``policy`` for at most
-    ``steps`` steps; returns the gaps after each step and whether a time limit cut it.
+def continue_gaps(env, policy: str, steps: int, k: int = 0) -> tuple[list[float], bool]:
+    """Drive ``env`` (unwrapped, ``k`` steps into its episode) on with the non-reactive
+    ``policy`` for at most ``steps`` steps; returns the gaps after each step and whether a
+    time limit cut it.
 
     The first action comes from the observation of the env's present state, as the
-    rollout's next action would.
+    rollout's next action would (at time ``k dt``, for a policy that waits).
     """
-    speed, steer = POLICIES[policy]
+    import gymnasium as gym
+
+    pol = POLICIES[policy]
     max_omega = env.config.robot.max_omega
+    # the registered time limit, which study.rollout applies to the unwrapped env too
+    max_steps = gym.spec("HRCrossing-v0").max_episode_steps or math.inf
     obs = env._observe()  # pure: what the last step returned
     gaps = []
-    for _ in range(steps):
+    for j in range(steps):
         obs, _, terminated, truncated, info = env.step(
-            policy_action(obs, speed, steer, max_omega))
+            scheduled_action(pol, obs, (k + j) * env.control_dt, max_omega))
         gaps.append(info["separation"])
+        truncated = truncated or (k + j + 1 >= max_steps and not terminated)
         if terminated or truncated:
             return gaps, bool(truncated)
     return gaps, False
@@ -157,7 +170,7 @@ def continuation_event(env, policy: str, k: int, gap_now: float, window: int,
     (:func:`~hrnav_env.safety.risk.conflict_event` over this step and the next ``window``;
     a time-limit cut within the window leaves it unknown, :func:`~hrnav_env.safety.risk.
     event_known`)."""
-    gaps, cut = continue_gaps(env, policy, window)
+    gaps, cut = continue_gaps(env, policy, window, k)
     event = conflict_event([gap_now, *gaps], margin, window)[0]
     known = bool(event_known(k + len(gaps), env.control_dt, horizon)[k - 1]) if cut else True
     return bool(event), known
@@ -276,9 +289,9 @@ def run_oracle(episodes: int, continuations: int, stride: int, workers: int = 1,
     t0 = time.perf_counter()
     seeds = list(range(seed_start, seed_start + episodes))
     # several chunks per worker, so that the slow policy does not leave a worker idle
-    jobs = [(pol, chunk, continuations, stride) for pol in POLICIES
+    jobs = [(pol, chunk, continuations, stride) for pol in PRIMARY_POLICIES
             for chunk in _chunks(seeds, 4 * workers if workers > 1 else 1)]
-    log(f"oracle: {len(POLICIES)} policies x {episodes} episodes, M={continuations}, "
+    log(f"oracle: {len(PRIMARY_POLICIES)} policies x {episodes} episodes, M={continuations}, "
         f"stride={stride}, {len(jobs)} job(s) on {workers} worker(s)")
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:

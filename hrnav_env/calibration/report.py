@@ -10,7 +10,10 @@ held-out seeds :data:`~hrnav_env.calibration.study.TEST_SEED_START` + i:
   constant velocity) and the static ablation (``risk.grow_to_arrival=False``: the paper's
   crossing covariance from the present uncertainty). The issue's targets are checked here.
 * **noise** -- heading noise 0.02-0.3 rad, ``go_to_goal``, every method;
-* **scenarios** -- the other scenarios at 0.1 rad, ``go_to_goal``, two methods.
+* **scenarios** -- the other scenarios at 0.1 rad, ``go_to_goal``, two methods;
+* **stopping** -- the default scenario at 0.1 rad with ``stand`` (the robot stands for the
+  whole episode), two methods: the cost of a robot that stops, which the moving policies of
+  the primary set never do.
 
 ``--fit`` first fits the risk model's one free parameter, ``risk.robot_heading_rate``, on
 the separate fit seeds (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) by the
@@ -36,7 +39,14 @@ from ..cli import check_output_dir, int_at_least, jsonable
 from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk
 from .metrics import summarize_crossing, summarize_probabilities
-from .study import FIT_SEED_START, POLICIES, TEST_SEED_START, Condition, rollout
+from .study import (
+    FIT_SEED_START,
+    POLICIES,
+    PRIMARY_POLICIES,
+    TEST_SEED_START,
+    Condition,
+    rollout,
+)
 
 #: Study methods: name -> (env ``uncertainty``, ``method_params``).
 METHODS = {
@@ -52,6 +62,8 @@ STATIC = "sigma_point_static"
 PRIMARY = Condition("crossing", 0.1, "go_to_goal")
 NOISE_LEVELS = (0.02, 0.05, 0.1, 0.2, 0.3)
 OTHER_SCENARIOS = ("head_on", "random", "paper")
+#: Policies of the "stopping" part (default scenario, 0.1 rad).
+STOPPING_POLICIES = ("stand",)
 FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
 #: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
 #: baseline) scores a finite value; small against every method's own std (> 0.05 m).
@@ -72,6 +84,7 @@ class StudyConfig:
     methods: tuple = tuple(METHODS)
     noise_levels: tuple = NOISE_LEVELS
     scenarios: tuple = OTHER_SCENARIOS
+    stopping: tuple = STOPPING_POLICIES
     seed_start: int = TEST_SEED_START
     workers: int = 2
 
@@ -79,6 +92,9 @@ class StudyConfig:
         if not isinstance(self.episodes, int) or isinstance(self.episodes, bool) \
                 or self.episodes < 1:
             raise ValueError(f"episodes must be an integer >= 1; got {self.episodes!r}")
+        odd = [p for p in self.stopping if p not in POLICIES]
+        if odd:
+            raise ValueError(f"stopping must name policies of {sorted(POLICIES)}; got {odd!r}")
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise ValueError(f"methods must be a non-empty subset of {sorted(METHODS)}; "
@@ -141,7 +157,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     d = 0.3 + 0.3 + risk.margin  # robot + pedestrian radius (defaults) + margin
     jobs, keys = [], []
     for method in (*cfg.methods, STATIC):
-        for pol in POLICIES:
+        for pol in PRIMARY_POLICIES:
             jobs.append((Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), method, seeds,
                          {}))
             keys.append(("primary", method, pol))
@@ -155,23 +171,28 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
         for method in [m for m in ("sigma_point", "linearization") if m in cfg.methods]:
             jobs.append((Condition(sc, PRIMARY.heading_std, "go_to_goal"), method, seeds, {}))
             keys.append(("scenario", method, sc))
+    for pol in cfg.stopping:
+        for method in [m for m in ("sigma_point", "linearization") if m in cfg.methods]:
+            jobs.append((Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), method, seeds,
+                         {}))
+            keys.append(("stopping", method, pol))
     log(f"calibration study: {len(jobs)} rollouts of {cfg.episodes} episodes "
         f"on {cfg.workers} worker(s)")
     rolls = dict(zip(keys, _run(jobs, cfg.workers), strict=True))
-    res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}}
+    res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}, "stopping": {}}
     for method in (*cfg.methods, STATIC):
-        pooled = _pool([rolls[("primary", method, pol)] for pol in POLICIES])
+        pooled = _pool([rolls[("primary", method, pol)] for pol in PRIMARY_POLICIES])
         res["primary"][method] = score(pooled)
         res["primary"][method]["by_policy"] = {
             pol: score(rolls[("primary", method, pol)], crossing=False)["probability"]
-            for pol in POLICIES}
+            for pol in PRIMARY_POLICIES}
         if method == "sigma_point":
             res["primary"]["mean_only"] = score(pooled, mean_only_risk(pooled, risk.sigma_floor))
             res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
                 pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
     for (part, method, key), r in rolls.items():
-        if part in ("noise", "scenario"):
+        if part in ("noise", "scenario", "stopping"):
             res[part].setdefault(str(key), {})[method] = score(r)
     for method in cfg.methods:  # the 0.1 rad column of the noise table, from the primary set
         if ("primary", method, "go_to_goal") in rolls:
@@ -221,11 +242,13 @@ def fit_robot_heading_rate(episodes: int, workers: int, log=print) -> dict:
     """Grid-fit ``risk.robot_heading_rate`` on the fit seeds by the crossing NLL."""
     seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
     jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds,
-             {"risk": {"robot_heading_rate": rate}}) for rate in FIT_RATES for pol in POLICIES]
+             {"risk": {"robot_heading_rate": rate}}) for rate in FIT_RATES
+            for pol in PRIMARY_POLICIES]
     rolls = _run(jobs, workers)
     rows = []
     for i, rate in enumerate(FIT_RATES):
-        pooled = _pool(rolls[i * len(POLICIES):(i + 1) * len(POLICIES)])
+        n = len(PRIMARY_POLICIES)
+        pooled = _pool(rolls[i * n:(i + 1) * n])
         s = score(pooled)
         rows.append(dict(rate=rate, nll=s["crossing"]["mean_nll"],
                          coverage_1sigma=s["crossing"]["coverage_1sigma"],
@@ -256,6 +279,13 @@ _HEAD = ("| method | steps | ECE | max bin gap | Brier [95 % CI] | log-loss | AU
          "1σ cov. % | 2σ cov. % | crossing NLL |\n|---|---|---|---|---|---|---|---|---|---|")
 
 
+def _policy_text(p) -> str:
+    text = f"{p.speed:g} x max speed{', steering to the goal' if p.steer else ''}"
+    if p.wait == math.inf:
+        return "stands the whole episode"
+    return f"stands {p.wait:g} s, then {text}" if p.wait else text
+
+
 def to_markdown(res: dict, fit: dict | None = None) -> str:
     cfg = res["config"]
     lines = [
@@ -269,8 +299,8 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         "**Event** (`hrnav_env.safety.risk.conflict_event`): the bodies' gap falls below "
         "`risk.margin` (0.2 m) at this step or within the next `risk.horizon` (10 s); steps "
         "within the horizon of a time-limit cut are dropped. **Policies** are non-reactive: "
-        + ", ".join(f"`{k}` ({v[0]:g} x max speed{', steering to the goal' if v[1] else ''})"
-                    for k, v in POLICIES.items()) + ". Crossing coverage: steps with a valid "
+        + ", ".join(f"`{k}` ({_policy_text(POLICIES[k])})" for k in PRIMARY_POLICIES)
+        + ". Crossing coverage: steps with a valid "
         "crossing whose two actual futures cross; the realised crossing is where they do. "
         "Gaussian targets: 39.3 % (1σ), 86.5 % (2σ).",
         "",
@@ -315,6 +345,12 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         for method, s in methods.items():
             lines.append(_prob_row(method, s))
         lines.append("")
+    for pol, methods in res.get("stopping", {}).items():
+        lines += [f"## A robot that stops (default scenario, 0.1 rad, `{pol}`: "
+                  f"{_policy_text(POLICIES[pol])})", "", _HEAD]
+        for method, s in methods.items():
+            lines.append(_prob_row(method, s))
+        lines.append("")
     if fit:
         lines += ["## Fit of `risk.robot_heading_rate` (fit seeds "
                   f"{fit['seeds'][0]}..{fit['seeds'][1]}, primary condition, all policies)",
@@ -356,7 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int_at_least(1), default=min(2, os.cpu_count() or 1),
                         help="worker processes (default: 2 or the CPU count)")
     parser.add_argument("--quick", action="store_true",
-                        help="primary set only (no noise sweep, no other scenarios)")
+                        help="primary set only (no noise sweep, no other scenarios, no stopping "
+                             "part)")
     parser.add_argument("--fit", action="store_true",
                         help="also fit risk.robot_heading_rate on the fit seeds first")
     parser.add_argument("--json", action="store_true", help="also write report.json")
@@ -366,7 +403,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = StudyConfig(episodes=args.episodes, methods=methods, workers=args.workers,
                           noise_levels=() if args.quick else NOISE_LEVELS,
-                          scenarios=() if args.quick else OTHER_SCENARIOS)
+                          scenarios=() if args.quick else OTHER_SCENARIOS,
+                          stopping=() if args.quick else STOPPING_POLICIES)
         out = check_output_dir(args.out, "--out")
     except ValueError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,12 +39,28 @@ FIT_SEED_START = 2_000_000
 #: First seed of the held-out episodes every reported figure comes from.
 TEST_SEED_START = 3_000_000
 
-#: Non-reactive policies: name -> (speed fraction of max_v, steer to the goal).
+class Policy(NamedTuple):
+    """A non-reactive policy: it stands (commands speed 0) for the first ``wait`` seconds,
+    then drives at ``speed`` x max_v, steering to the goal if ``steer``."""
+
+    speed: float
+    steer: bool
+    wait: float = 0.0
+
+
+#: Non-reactive policies by name.
 POLICIES = {
-    "go_to_goal": (1.0, True),      # full speed, steering to the goal (agents.GoToGoal)
-    "go_to_goal_slow": (0.6, True),
-    "straight": (0.8, False),       # holds its initial heading
+    "go_to_goal": Policy(1.0, True),      # full speed, steering to the goal (agents.GoToGoal)
+    "go_to_goal_slow": Policy(0.6, True),
+    "straight": Policy(0.8, False),       # holds its initial heading
+    # a robot that stops (the risk model's halted_robot), which the moving policies never
+    # do: "stand" holds its command for the whole episode, as the risk model assumes;
+    # "wait_then_go" changes it after 3 s, which no model of a held command can foresee
+    "stand": Policy(0.0, False, math.inf),
+    "wait_then_go": Policy(1.0, True, 3.0),
 }
+#: The policies pooled in the study's primary set (the issue's targets).
+PRIMARY_POLICIES = ("go_to_goal", "go_to_goal_slow", "straight")
 
 #: Proportional gain of the goal steering (rad/s per rad), as agents.GoToGoal.
 STEER_GAIN = 3.0
@@ -107,6 +124,15 @@ def policy_action(obs: np.ndarray, speed: float, steer: bool, max_omega: float) 
     return np.array([2.0 * speed - 1.0, a_w], dtype=np.float32)
 
 
+def scheduled_action(policy: Policy, obs: np.ndarray, t: float, max_omega: float
+                     ) -> np.ndarray:
+    """``policy``'s action at time ``t`` (s since the reset): stop while ``t < wait``, then
+    :func:`policy_action`."""
+    if t < policy.wait:
+        return np.array([-1.0, 0.0], dtype=np.float32)
+    return policy_action(obs, policy.speed, policy.steer, max_omega)
+
+
 def realised_crossings(robot_xy: np.ndarray, ped_xy: np.ndarray):
     """Where the two actual trajectories cross, seen from every step of one episode.
 
@@ -167,9 +193,13 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
     kwargs.setdefault("scenario", condition.scenario)
     ped = dict(kwargs.pop("pedestrian", {}))
     ped["heading_std"] = condition.heading_std
-    env = gym.make("HRCrossing-v0", uncertainty=method, pedestrian=ped,
-                   method_params=dict(method_params or {}), **kwargs).unwrapped
-    speed, steer = POLICIES[condition.policy]
+    wrapped = gym.make("HRCrossing-v0", uncertainty=method, pedestrian=ped,
+                       method_params=dict(method_params or {}), **kwargs)
+    # the env itself, for its estimate(); the registered time limit is applied below (a
+    # robot that stands would otherwise never end its episode)
+    env = wrapped.unwrapped
+    max_steps = wrapped.spec.max_episode_steps if wrapped.spec else None
+    policy = POLICIES[condition.policy]
     cfg = env.config
     max_omega = cfg.robot.max_omega
     margin = cfg.risk.margin
@@ -186,8 +216,10 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
         k = 0
         while not (terminated or truncated):
             obs, _, terminated, truncated, info = env.step(
-                policy_action(obs, speed, steer, max_omega))
+                scheduled_action(policy, obs, k * env.control_dt, max_omega))
             k += 1
+            truncated = truncated or (max_steps is not None and k >= max_steps
+                                      and not terminated)
             _record(rows, env, info, ep, k)
             gaps.append(info["separation"])
             robot_xy.append(info["robot"][:2])
