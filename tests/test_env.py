@@ -279,3 +279,34 @@ def test_structured_cholesky_equals_the_general_factor():
         general = fastpath.cholesky_active(rows, list(range(6)), float(cov.diagonal().max()))
         block = block_cholesky(float(hv), float(pv), ph.tolist())
         np.testing.assert_allclose(block, general, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("scenario", ["crossing", "head_on"])
+def test_observed_times_are_arrival_times_whatever_model_scores_the_risk(scenario):
+    # entries 13-14 are the times to the crossing (robot holding its command, with its
+    # speed ramp): also on steps whose risk is a closest approach (a stopping robot, a
+    # head-on course), whose t_robot is the time of that approach and t_human 0
+    from hrnav_env.safety import robot_arrival
+
+    env = gym.make("HRCrossing-v0", scenario=scenario)
+    base = env.unwrapped
+    cfg = base.config
+    checked = 0
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        for k in range(40):
+            a = np.array([-1.0 if (k // 10) % 2 == 0 else 0.6, 0.0], np.float32)
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+            e = base.estimate()
+            if not (e.crossing.valid and e.conflict.applies and e.conflict.passing):
+                continue
+            v_min = cfg.risk.v_min
+            t_h = e.crossing.s_human / max(e.pedestrian_speed, v_min)
+            t_r = robot_arrival(e.crossing.s_robot, e.robot_speed, e.commanded_speed,
+                                cfg.robot.max_wheel_accel, v_min)[0]
+            assert obs[14] == pytest.approx(np.clip(t_h / 10.0, -1, 1), abs=1e-6)
+            assert obs[13] == pytest.approx(np.clip(t_r / 10.0, -1, 1), abs=1e-6)
+            checked += 1
+    assert checked >= 20, checked

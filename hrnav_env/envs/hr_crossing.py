@@ -252,7 +252,9 @@ class HRCrossingEnv(gym.Env):
                                         self._goal_tol, trig[:2])
         self._conflict = self._risk_terms(self._v_cmd)
         self._risk = self._conflict.risk
-        if self._conflict.applies:
+        # the observation's times to the crossing: the arrival model's, where it scored the
+        # step (a closest approach's t_robot is the time of that approach, not of arrival)
+        if self._conflict.applies and not self._conflict.passing:
             self._t_cross = (self._conflict.t_robot, self._conflict.t_human)
         else:
             t_r = robot_arrival(res.s_robot, vr, self._v_cmd, self._accel, v_min)[0]

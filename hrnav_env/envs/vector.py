@@ -400,8 +400,9 @@ class HRCrossingVectorEnv(VectorEnv):
         c = self._risk_terms(v_cmd, pick)
         s["risk"][pick] = c.risk
         t_r = robot_arrival_batch(s_r, vr, v_cmd, cfg.robot.max_wheel_accel, rk.v_min)[0]
-        s["t_r"][pick] = np.where(c.applies, c.t_robot, t_r)
-        s["t_h"][pick] = np.where(c.applies, c.t_human, s_h / vh_f)
+        arrival = c.applies & ~c.passing  # as HRCrossingEnv: the arrival model's times
+        s["t_r"][pick] = np.where(arrival, c.t_robot, t_r)
+        s["t_h"][pick] = np.where(arrival, c.t_human, s_h / vh_f)
 
     def _estimate(self, m, hv, pv: float, ph: np.ndarray):
         """The crossing estimates of the ``M`` problems of input means ``m`` (six arrays
