@@ -50,7 +50,6 @@ import numpy as np
 from ..cli import check_output_dir, int_at_least, jsonable
 from ..core._checks import check_int
 from ..safety.risk import RiskConfig, conflict_event, event_known
-from ..world.world import NOISE_BLOCK
 from . import study as _study
 from .baselines import mean_only_risk
 from .metrics import bootstrap_ci, summarize_probabilities
@@ -128,10 +127,7 @@ def reseed(env, seed) -> int:
     gens = generators(env)
     for g, child in zip(gens, ss.spawn(len(gens)), strict=True):
         g.bit_generator.state = type(g.bit_generator)(child).state
-    world = env.world
-    world._refill()  # the process-noise block, redrawn from the new stream
-    world._mnoise = []
-    world._mi = NOISE_BLOCK  # measurement block drawn on first use
+    env.world.discard_drawn_noise()  # the blocks hold the old streams' next draws
     return len(gens)
 
 

@@ -351,9 +351,7 @@ class World:
         st["state"]["state"] = (w0 << 64) | w1
         st["state"]["inc"] = (w2 << 1) | 1
         self._proc_gen.bit_generator.state = st
-        self._refill()
-        self._mnoise = []
-        self._mi = NOISE_BLOCK  # measurement block drawn on first use
+        self.discard_drawn_noise()
         rx, ry, rth = (float(c) for c in spec.robot_start)
         px, py = (float(c) for c in spec.ped_start)
         self._robot_goal = (float(spec.robot_goal[0]), float(spec.robot_goal[1]))
@@ -394,6 +392,14 @@ class World:
         # (unit normal into the touching shape, push-out speed); see the handlers
         self._rn: list[tuple[float, float, float]] = []
         self._pn: list[tuple[float, float, float]] = []
+
+    def discard_drawn_noise(self) -> None:
+        """Forget the pre-drawn blocks of both noise streams, so that the next draws come
+        from the generators as they are now (after a reset, or after a caller re-seeded
+        them: the calibration oracle's continuations)."""
+        self._refill()
+        self._mnoise = []
+        self._mi = NOISE_BLOCK  # measurement block drawn on first use
 
     def _refill(self) -> list:
         self._noise = self._proc_gen.standard_normal(NOISE_BLOCK).tolist()
