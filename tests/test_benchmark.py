@@ -252,3 +252,73 @@ def test_resume_refuses_a_model_trained_with_other_settings_and_reevaluates_a_ne
     code, stdout, err = run_cli(argv, capsys)
     assert code == 1
     assert "other PPO settings" in stdout + err and "learning_rate" in stdout + err
+
+
+def _children(pid: int) -> list[int]:
+    """Direct child processes of ``pid`` (Linux /proc)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with open(task / "children") as fh:
+            out += [int(c) for c in fh.read().split()]
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_sigterm_saves_the_models_in_training_and_leaves_no_worker_behind(tmp_path):
+    # `kill PID` sends SIGTERM to the main process only: its pool's workers must save and
+    # stop with it, not go on training into the folder (found when a restarted run's
+    # output was being written by the killed run's orphaned workers)
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    out = tmp_path / "bench"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.benchmark", "--envs", "HRCrossing-v0", "--variants",
+         "naive,risk_aware", "--seeds", "2", "--workers", "2", "--budget", "1",
+         "--episodes", "2", "--no-plots", "--out", str(out)],
+        cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1", "SDL_VIDEODRIVER": "dummy"},
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+
+    def reader():
+        for line in proc.stdout:
+            lines.append(line)
+
+    def training() -> list[Path]:  # a model's monitor file appears with its first episodes
+        return list(out.glob("models/HRCrossing-v0/*/seed*/*/session0.monitor.csv"))
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    try:
+        deadline = time.monotonic() + 180
+        while len(training()) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+        assert len(training()) == 2, "two models never started training: " + "".join(lines)
+        time.sleep(2.0)
+        workers = _children(proc.pid)
+        assert len(workers) >= 2, workers
+        proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(timeout=180)
+        deadline = time.monotonic() + 30
+        while any(Path(f"/proc/{w}").exists() for w in workers) \
+                and time.monotonic() < deadline:
+            time.sleep(0.5)
+        alive = [w for w in workers if Path(f"/proc/{w}").exists()]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    t.join(timeout=10)
+    err = proc.stderr.read()
+    assert rc == 143, "".join(lines) + err
+    assert "interrupted" in err
+    assert not alive, f"workers {alive} outlived the run"
+    assert len(training()) == 2  # the queued models never started
+    states = sorted(out.glob("models/HRCrossing-v0/*/seed*/*/state.json"))
+    assert len(states) == 2, states
+    for path in states:
+        st = json.loads(path.read_text())
+        assert st["completed"] is False and 0 < st["num_timesteps"] < st["target_timesteps"]

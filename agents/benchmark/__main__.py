@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -67,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train and evaluate HRCrossing variants over seeds and envs; write "
                     "results.json, report.md and plots (IQM with bootstrap CIs, paired "
                     "comparisons). Rerun with the same --out to resume.",
-        epilog="Exit status: 0 ok, 1 some trial failed, 2 bad input, 130 interrupted.")
+        epilog="Exit status: 0 ok, 1 some trial failed, 2 bad input, 130 interrupted "
+               "(Ctrl-C), 143 stopped by SIGTERM; rerun the command to resume.")
     p.add_argument("--envs", type=choice_list(envs, "env"), default=None,
                    help=f"comma-separated env ids (registered HR envs: {', '.join(envs)}; "
                         f"default: {','.join(default_envs())})")
@@ -126,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             connect_ray(args.address, args.threads, "--address", "--threads")
     except ValueError as exc:
         parser.error(str(exc))
-    from ..ppo import TrainingError, TrainingInterrupted, load_config
+    from ..ppo import STOP_SIGNALS, TrainingError, TrainingInterrupted, load_config
 
     try:
         load_config(args.config)
@@ -136,6 +138,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     seeds = args.seeds or (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
     episodes = args.episodes or (QUICK_EPISODES if args.quick else DEFAULT_EPISODES)
+    received: list[int] = []
+
+    def stop(signum, frame):
+        # SIGTERM takes Ctrl-C's path: models in training save, trials already written stay
+        received.append(signum)
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
     try:
         res = run_benchmark(
             args.out, envs=args.envs or default_envs(), variants=args.variants, seeds=seeds,
@@ -146,7 +158,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, TrainingInterrupted):
         print(f"interrupted: rerun the same command to resume from {args.out}",
               file=sys.stderr)
-        return 130
+        return 128 + int(received[0] if received else signal.SIGINT)  # 130 / 143
+    finally:  # main() may run inside a longer-lived process (a test)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     print(f"wrote {args.out / 'report.md'} and {args.out / 'results.json'} "
           f"({len(res['runs'])} trials, {res['settings']['wall_time_s']:.0f} s)")
     if res["failed"]:

@@ -31,6 +31,7 @@ import contextlib
 import hashlib
 import json
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -289,7 +290,35 @@ def run_eval_job(job: dict, threads: int = 1, log: Callable[[str], None] = print
 
 
 def _init_worker(threads: int) -> None:
+    from ..ppo import STOP_SIGNALS
+
     pin_threads(threads)
+    # a stop signal takes the Ctrl-C path (the training saves, ppo.train_variant), once:
+    # Ctrl-C reaches the workers from the terminal and again from run_local's forward
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _stop_once)
+
+
+#: Set in a pool worker by its first stop signal: the jobs already queued to it must not
+#: start (the executor hands a worker its next job before the running one ends).
+_STOPPING = False
+
+
+def _stop_once(signum, frame):
+    from ..ppo import STOP_SIGNALS
+
+    global _STOPPING
+    _STOPPING = True
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def _in_worker(fn, job: dict, threads: int, log) -> dict:
+    """``fn(job, threads, log)`` in a pool worker, unless the run is stopping."""
+    if _STOPPING:
+        raise KeyboardInterrupt("the run is stopping")
+    return fn(job, threads, log)
 
 
 def run_local(fn, jobs: list[dict], workers: int, threads: int,
@@ -303,10 +332,24 @@ def run_local(fn, jobs: list[dict], workers: int, threads: int,
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = mp.get_context("spawn")  # no forked torch/OpenMP state in the workers
+    from ..ppo import TrainingInterrupted
+
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(threads,)) as pool:
-        futures = [pool.submit(fn, job, threads, print) for job in jobs]
-        return [f.result() for f in futures]
+        futures = [pool.submit(_in_worker, fn, job, threads, print) for job in jobs]
+        try:
+            return [f.result() for f in futures]
+        except (KeyboardInterrupt, TrainingInterrupted):
+            # Stopping (Ctrl-C, or SIGTERM to this process only, as `kill` and schedulers
+            # send it): no queued job may start, and every running one is told to save and
+            # stop. Otherwise the workers outlive the run and go on writing into its folder.
+            for f in futures:
+                f.cancel()
+            # the executor has no public handle on its processes
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                with contextlib.suppress(OSError):
+                    os.kill(proc.pid, signal.SIGTERM)
+            raise
 
 
 def ray_available() -> bool:
