@@ -734,6 +734,42 @@ def train_variant(
     return st
 
 
+def interrupt_once(signum=None, frame=None):
+    """Signal handler for :data:`STOP_SIGNALS`: the first one takes the Ctrl-C path
+    (``KeyboardInterrupt``, on which :func:`train_variant` saves); every later one is
+    ignored, so a second Ctrl-C, or a SIGTERM forwarded after it, cannot break that save."""
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def stop_signals_interrupt():
+    """Within the block, Ctrl-C and SIGTERM raise ``KeyboardInterrupt`` once
+    (:func:`interrupt_once`): installed explicitly, so that training saves even when a shell
+    started the process in the background with SIGINT ignored, and on SIGTERM, whose
+    default kills without a save. Yields the list of the signals received; the previous
+    handlers come back on exit (the caller may be a longer-lived process, a test)."""
+    received: list[int] = []
+
+    def handler(signum, frame):
+        received.append(signum)
+        interrupt_once()
+
+    previous = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
+    try:
+        yield received
+    finally:
+        for signum, h in previous.items():
+            signal.signal(signum, h)
+
+
+def stopped_status(received: list[int]) -> int:
+    """``128 + signal`` (130 Ctrl-C, 143 SIGTERM), the status a shell shows for a process
+    that signal stopped; the first signal counts."""
+    return 128 + int(received[0] if received else signal.SIGINT)
+
+
 @contextlib.contextmanager
 def _stop_signals_ignored():
     """Ignore further Ctrl-C or SIGTERM while the interrupted model is being saved (a
@@ -825,10 +861,13 @@ __all__ = [
     "check_seed",
     "close_after_interrupt",
     "has_save",
+    "interrupt_once",
     "load_config",
     "load_model",
     "make_env_fn",
     "measure_env_speed",
     "resume_point",
+    "stop_signals_interrupt",
+    "stopped_status",
     "train_variant",
 ]

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -132,53 +131,27 @@ def error(msg: str) -> int:
 
 def run(options: TrainOptions) -> int:
     """Train and evaluate (or only evaluate) as ``options`` say; returns the exit status."""
-    from .ppo import STOP_SIGNALS, TrainingError, TrainingInterrupted
+    from .ppo import TrainingError, TrainingInterrupted, stop_signals_interrupt, stopped_status
 
-    received: list[int] = []
-
-    def stop(signum, frame):
-        # the Ctrl-C path for every stop signal: KeyboardInterrupt makes train_variant save
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    # installed explicitly, so that training saves even when a shell started us in the
-    # background with SIGINT ignored, and on SIGTERM, whose default kills without a save
-    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
-    try:
-        if options.eval_only:
-            return eval_only(options)
-        return train_and_evaluate(options)
-    except TrainingInterrupted as exc:
-        _ignore_stop_signals()
-        print(f"\n{exc}", file=sys.stderr, flush=True)
-        print("interrupted: continue with  python train.py --resume --run-dir "
-              f"{options.resolved_run_dir}", file=sys.stderr, flush=True)
-        return _stopped_status(received)
-    except (TrainingError, ValueError) as exc:
-        return error(str(exc))
-    except KeyboardInterrupt:
-        _ignore_stop_signals()
-        where = options.resolved_run_dir if options.resolved_run_dir is not None else "?"
-        print("\ninterrupted (the models trained so far are saved; evaluate them with "
-              f"python train.py --eval-only --run-dir {where})", file=sys.stderr, flush=True)
-        return _stopped_status(received)
-    finally:  # run() may be called inside a longer-lived process (a notebook, a test)
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-
-
-def _ignore_stop_signals() -> None:
-    """Stopping already: a second Ctrl-C or SIGTERM must not break the final messages."""
-    from .ppo import STOP_SIGNALS
-
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_IGN)
-
-
-def _stopped_status(received: list[int]) -> int:
-    """``128 + signal`` (130 Ctrl-C, 143 SIGTERM), the status a shell shows for a process
-    that signal stopped; the first signal counts."""
-    return 128 + int(received[0] if received else signal.SIGINT)
+    # Ctrl-C and SIGTERM make train_variant save (ppo.stop_signals_interrupt)
+    with stop_signals_interrupt() as received:
+        try:
+            if options.eval_only:
+                return eval_only(options)
+            return train_and_evaluate(options)
+        except TrainingInterrupted as exc:
+            print(f"\n{exc}", file=sys.stderr, flush=True)
+            print("interrupted: continue with  python train.py --resume --run-dir "
+                  f"{options.resolved_run_dir}", file=sys.stderr, flush=True)
+            return stopped_status(received)
+        except (TrainingError, ValueError) as exc:
+            return error(str(exc))
+        except KeyboardInterrupt:
+            where = options.resolved_run_dir if options.resolved_run_dir is not None else "?"
+            print("\ninterrupted (the models trained so far are saved; evaluate them with "
+                  f"python train.py --eval-only --run-dir {where})", file=sys.stderr,
+                  flush=True)
+            return stopped_status(received)
 
 
 # ======================================================================================

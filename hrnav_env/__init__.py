@@ -36,7 +36,6 @@ for _id, (_single, _vector) in ENVS.items():
                  max_episode_steps=MAX_EPISODE_STEPS)
 del _id, _single, _vector
 
-
 def env_classes(env_id: str) -> tuple[type, type]:
     """``(single env class, vector env class)`` of a registered hrnav env id (``ENVS``; with
     or without the ``hrnav_env:`` prefix). ``ValueError`` for any other id."""

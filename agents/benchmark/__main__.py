@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -128,7 +127,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             connect_ray(args.address, args.threads, "--address", "--threads")
     except ValueError as exc:
         parser.error(str(exc))
-    from ..ppo import STOP_SIGNALS, TrainingError, TrainingInterrupted, load_config
+    from ..ppo import (
+        TrainingError,
+        TrainingInterrupted,
+        load_config,
+        stop_signals_interrupt,
+        stopped_status,
+    )
 
     try:
         load_config(args.config)
@@ -138,30 +143,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     seeds = args.seeds or (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
     episodes = args.episodes or (QUICK_EPISODES if args.quick else DEFAULT_EPISODES)
-    received: list[int] = []
-
-    def stop(signum, frame):
-        # SIGTERM takes Ctrl-C's path: models in training save, trials already written stay
-        received.append(signum)
-        for s in STOP_SIGNALS:
-            signal.signal(s, signal.SIG_IGN)
-        raise KeyboardInterrupt
-
-    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
-    try:
-        res = run_benchmark(
-            args.out, envs=args.envs or default_envs(), variants=args.variants, seeds=seeds,
-            episodes=episodes, budget=args.budget, quick=args.quick, workers=args.workers,
-            backend=args.backend, address=args.address, storage=args.storage,
-            n_boot=args.n_boot, threads=args.threads, config=args.config,
-            plots=not args.no_plots)
-    except (KeyboardInterrupt, TrainingInterrupted):
-        print(f"interrupted: rerun the same command to resume from {args.out}",
-              file=sys.stderr)
-        return 128 + int(received[0] if received else signal.SIGINT)  # 130 / 143
-    finally:  # main() may run inside a longer-lived process (a test)
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+    # SIGTERM takes Ctrl-C's path: models in training save, trials already written stay
+    with stop_signals_interrupt() as received:
+        try:
+            res = run_benchmark(
+                args.out, envs=args.envs or default_envs(), variants=args.variants, seeds=seeds,
+                episodes=episodes, budget=args.budget, quick=args.quick, workers=args.workers,
+                backend=args.backend, address=args.address, storage=args.storage,
+                n_boot=args.n_boot, threads=args.threads, config=args.config,
+                plots=not args.no_plots)
+        except (KeyboardInterrupt, TrainingInterrupted):
+            print(f"interrupted: rerun the same command to resume from {args.out}",
+                  file=sys.stderr)
+            return stopped_status(received)  # 130 / 143
     print(f"wrote {args.out / 'report.md'} and {args.out / 'results.json'} "
           f"({len(res['runs'])} trials, {res['settings']['wall_time_s']:.0f} s)")
     if res["failed"]:

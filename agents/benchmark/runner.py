@@ -293,10 +293,10 @@ def _init_worker(threads: int) -> None:
     from ..ppo import STOP_SIGNALS
 
     pin_threads(threads)
-    # a stop signal takes the Ctrl-C path (the training saves, ppo.train_variant), once:
+    # a stop signal takes the Ctrl-C path (the training saves), once (ppo.interrupt_once):
     # Ctrl-C reaches the workers from the terminal and again from run_local's forward
     for signum in STOP_SIGNALS:
-        signal.signal(signum, _stop_once)
+        signal.signal(signum, _stop_worker)
 
 
 #: Set in a pool worker by its first stop signal: the jobs already queued to it must not
@@ -304,14 +304,12 @@ def _init_worker(threads: int) -> None:
 _STOPPING = False
 
 
-def _stop_once(signum, frame):
-    from ..ppo import STOP_SIGNALS
+def _stop_worker(signum, frame):
+    from ..ppo import interrupt_once
 
     global _STOPPING
     _STOPPING = True
-    for s in STOP_SIGNALS:
-        signal.signal(s, signal.SIG_IGN)
-    raise KeyboardInterrupt
+    interrupt_once()
 
 
 def _in_worker(fn, job: dict, threads: int, log) -> dict:

@@ -115,8 +115,9 @@ def generators(obj, max_depth: int = 4) -> list[np.random.Generator]:
 
 
 def reseed(env, seed) -> int:
-    """Give every random stream of ``env`` (an unwrapped ``HRCrossing-v0``) a fresh state
-    from ``seed`` (an int, a sequence of ints or a ``numpy.random.SeedSequence``).
+    """Give every random stream of ``env`` (an ``HRCrossing-v0``, wrapped or not: the
+    streams are the env's own) a fresh state from ``seed`` (an int, a sequence of ints or
+    a ``numpy.random.SeedSequence``).
 
     The generators are re-seeded *in place*, so objects that share one (the env's
     ``np_random`` is the world's measurement stream) keep sharing it; the world's blocks of
@@ -124,38 +125,35 @@ def reseed(env, seed) -> int:
     the number of generators re-seeded.
     """
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    gens = generators(env)
+    gens = generators(env.unwrapped)
     for g, child in zip(gens, ss.spawn(len(gens)), strict=True):
         g.bit_generator.state = type(g.bit_generator)(child).state
-    env.world.discard_drawn_noise()  # the blocks hold the old streams' next draws
+    env.unwrapped.world.discard_drawn_noise()  # the blocks hold the old streams' next draws
     return len(gens)
 
 
 # ------------------------------------------------------------------ continuations
 
 def continue_gaps(env, policy: str, steps: int, k: int = 0) -> tuple[list[float], bool]:
-    """Drive ``env`` (unwrapped, ``k`` steps into its episode) on with the non-reactive
-    ``policy`` for at most ``steps`` steps; returns the gaps after each step and whether a
-    time limit cut it.
+    """Drive ``env`` (``k`` steps into its episode; as the study's rollout steps it, through
+    gym.make's wrappers, or unwrapped) on with the non-reactive ``policy`` for at most
+    ``steps`` steps; returns the gaps after each step and whether a time limit (the copied
+    TimeLimit wrapper's) cut it.
 
     The first action comes from the observation of the env's present state, as the
     rollout's next action would (at time ``k dt``, for a policy that waits).
     """
-    import gymnasium as gym
-
     pol = POLICIES[policy]
-    max_omega = env.config.robot.max_omega
-    # the registered time limit, which study.rollout applies to the unwrapped env too
-    max_steps = gym.spec("HRCrossing-v0").max_episode_steps or math.inf
-    obs = env._observe()  # pure: what the last step returned
+    base = env.unwrapped
+    max_omega = base.config.robot.max_omega
+    obs = base._observe()  # pure: what the last step returned
     gaps = []
     for j in range(steps):
         obs, _, terminated, truncated, info = env.step(
-            scheduled_action(pol, obs, (k + j) * env.control_dt, max_omega))
+            scheduled_action(pol, obs, (k + j) * base.control_dt, max_omega))
         gaps.append(info["separation"])
-        truncated = truncated or (k + j + 1 >= max_steps and not terminated)
         if terminated or truncated:
-            return gaps, bool(truncated)
+            return gaps, bool(truncated and not terminated)
     return gaps, False
 
 
@@ -168,7 +166,8 @@ def continuation_event(env, policy: str, k: int, gap_now: float, window: int,
     event_known`)."""
     gaps, cut = continue_gaps(env, policy, window, k)
     event = conflict_event([gap_now, *gaps], margin, window)[0]
-    known = bool(event_known(k + len(gaps), env.control_dt, horizon)[k - 1]) if cut else True
+    dt = env.unwrapped.control_dt
+    known = bool(event_known(k + len(gaps), dt, horizon)[k - 1]) if cut else True
     return bool(event), known
 
 
@@ -188,9 +187,9 @@ class _Sampler:
         self.record(rows, env, info, ep, k)
         if (k - 1) % self.stride:
             return
-        cfg = env.config
+        cfg = env.unwrapped.config
         margin, horizon = cfg.risk.margin, cfg.risk.horizon
-        window = math.ceil(horizon / env.control_dt)
+        window = math.ceil(horizon / env.unwrapped.control_dt)
         gap = info["separation"]
         if info["collision"] or info["is_success"]:
             # the episode ends here: nothing follows, the event is this step's gap alone

@@ -193,12 +193,10 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
     kwargs.setdefault("scenario", condition.scenario)
     ped = dict(kwargs.pop("pedestrian", {}))
     ped["heading_std"] = condition.heading_std
+    # stepped through gym.make's wrappers, whose TimeLimit ends a standing robot's episode
     wrapped = gym.make("HRCrossing-v0", uncertainty=method, pedestrian=ped,
                        method_params=dict(method_params or {}), **kwargs)
-    # the env itself, for its estimate(); the registered time limit is applied below (a
-    # robot that stands would otherwise never end its episode)
     env = wrapped.unwrapped
-    max_steps = wrapped.spec.max_episode_steps if wrapped.spec else None
     policy = POLICIES[condition.policy]
     cfg = env.config
     max_omega = cfg.robot.max_omega
@@ -208,26 +206,26 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
     rows: dict[str, list] = {k: [] for k in STEP_FIELDS}
     out = Rollouts(condition, method)
     for ep, seed in enumerate(seeds):
-        obs, info = env.reset(seed=int(seed))
+        obs, info = wrapped.reset(seed=int(seed))
         gaps = [info["separation"]]
         robot_xy = [info["robot"][:2]]
         ped_xy = [info["pedestrian"]["true"][:2]]
         truncated = terminated = False
         k = 0
         while not (terminated or truncated):
-            obs, _, terminated, truncated, info = env.step(
+            obs, _, terminated, truncated, info = wrapped.step(
                 scheduled_action(policy, obs, k * env.control_dt, max_omega))
             k += 1
-            truncated = truncated or (max_steps is not None and k >= max_steps
-                                      and not terminated)
-            _record(rows, env, info, ep, k)
+            _record(rows, wrapped, info, ep, k)
             gaps.append(info["separation"])
             robot_xy.append(info["robot"][:2])
             ped_xy.append(info["pedestrian"]["true"][:2])
         out.collisions += bool(info["collision"])
         events = conflict_event(gaps, margin, window)[1:]
         # a time limit leaves what would have happened next unknown for the last steps
-        known = event_known(k, env.control_dt, horizon) if truncated else [True] * k
+        # (an episode that ended on the limit's last step knows its events)
+        cut = truncated and not terminated
+        known = event_known(k, env.control_dt, horizon) if cut else [True] * k
         pts, found, at_r, at_h = realised_crossings(np.array(robot_xy), np.array(ped_xy))
         rows["event"].extend(events)
         rows["known"].extend(known)
@@ -237,7 +235,7 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
         # realised arrival-time gap at the realised crossing (s)
         rows["real_gap"].extend(((at_r[1:] - at_h[1:]) * env.control_dt).tolist())
         out.episodes += 1
-    env.close()
+    wrapped.close()
     out.data = {k: np.asarray(v) for k, v in rows.items()}
     if out.data["ped_cov"].size == 0:
         out.data["ped_cov"] = np.zeros((0, 3, 3))
@@ -245,12 +243,14 @@ def rollout(condition: Condition, method: str, seeds, *, env_kwargs: dict | None
 
 
 def _record(rows: dict, env, info: dict, ep: int, k: int) -> None:
-    e = env.estimate()
+    # ``env``: the env as rollout steps it (gym.make's wrappers around HRCrossingEnv)
+    base = env.unwrapped
+    e = base.estimate()
     c, cr = e.conflict, e.crossing
     phr, xr, yr = e.robot_pose
     phh, xh, yh = e.pedestrian_pose
     values = (
-        ep, k, k * env.control_dt, info["cost"], c.applies, c.passing, c.mu, c.sigma,
+        ep, k, k * base.control_dt, info["cost"], c.applies, c.passing, c.mu, c.sigma,
         c.window, c.var_crossing, c.var_speed, c.t_robot, c.t_human, e.lookahead, cr.valid,
         cr.xc, cr.yc, cr.pxx, cr.pxy, cr.pyy,
         phr, xr, yr, e.robot_speed, e.commanded_speed,
