@@ -141,3 +141,22 @@ def test_stopping_part_scores_a_robot_that_never_moves(tmp_path):
     assert (r["v_cmd"] == 0.0).all() and r.n > 50
     # the risk of a standing robot is a closest approach, wherever the model applies
     assert (r["passing"] | ~r["applies"]).all()
+
+
+def test_goal_direction_estimate_sharpens_the_risk_on_fixed_seeds():
+    """risk.goal_direction (the chord heading toward the goal direction estimated from the
+    track) predicts the same events better, and its crossing ellipses stay honest."""
+    from hrnav_env.calibration.study import FIT_SEED_START
+
+    seeds = range(FIT_SEED_START, FIT_SEED_START + 200)
+    scores = {}
+    for goal in (False, True):
+        rolls = [rollout(Condition("crossing", 0.1, pol), "sigma_point", seeds,
+                         env_kwargs={"risk": {"goal_direction": goal}})
+                 for pol in ("go_to_goal", "straight")]
+        p = np.concatenate([r["cost"][r["known"]] for r in rolls])
+        e = np.concatenate([r["event"][r["known"]] for r in rolls]).astype(float)
+        scores[goal] = (np.mean((p - e) ** 2), score(rolls[1])["crossing"])
+    (b_off, _), (b_on, c_on) = scores[False], scores[True]
+    assert b_on < 0.98 * b_off, (b_on, b_off)  # measured 0.0456 vs 0.0475
+    assert 0.80 < c_on["coverage_2sigma"] < 0.93, c_on

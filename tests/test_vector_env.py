@@ -49,6 +49,7 @@ CONFIGS = [
     {"action_mode": "wheels", "behaviour": "social_force"},
     {"observe_crossing": False},
     {"crossing_covariance": False, "uncertainty": "fuzzy_linearization"},
+    {"risk": {"goal_direction": True}},
 ]
 
 
@@ -369,8 +370,9 @@ SIGMA_POINT_TOL = 5e-9
 
 @pytest.mark.parametrize(("kw", "derived_tol"),
                          [({}, SIGMA_POINT_TOL),
-                          ({"tracker": "none", "uncertainty": "linearization"}, 1e-9)],
-                         ids=["default", "no-tracker"])
+                          ({"tracker": "none", "uncertainty": "linearization"}, 1e-9),
+                          ({"risk": {"goal_direction": True}}, SIGMA_POINT_TOL)],
+                         ids=["default", "no-tracker", "goal-direction"])
 def test_every_episode_equals_the_single_envs_across_staggered_autoresets(kw, derived_tol):
     """Env i's k-th episode (not only its first) is the single env's k-th episode after
     reset(seed=s + i), reset(), reset(), ...: an autoreset of one env draws no noise from

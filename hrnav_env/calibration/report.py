@@ -59,6 +59,11 @@ METHODS = {
 }
 #: The static ablation: the paper's covariance from the present uncertainty only.
 STATIC = "sigma_point_static"
+#: The goal-direction variant (``risk.goal_direction``): the chord heading toward the
+#: pedestrian's goal direction estimated from its track (off by default).
+GOAL = "sigma_point_goal"
+#: Its mean-only baseline (the same formula and crossing mean, zero crossing covariance).
+GOAL_MEAN_ONLY = "mean_only_goal"
 PRIMARY = Condition("crossing", 0.1, "go_to_goal")
 NOISE_LEVELS = (0.02, 0.05, 0.1, 0.2, 0.3)
 OTHER_SCENARIOS = ("head_on", "random", "paper")
@@ -103,10 +108,10 @@ class StudyConfig:
 
 def _job(args):
     cond, method, seeds, env_kwargs = args
-    if method == STATIC:
+    if method in (STATIC, GOAL):
         uncertainty, params = "sigma_point", {}
-        env_kwargs = {**env_kwargs, "risk": {**env_kwargs.get("risk", {}),
-                                             "grow_to_arrival": False}}
+        change = {"grow_to_arrival": False} if method == STATIC else {"goal_direction": True}
+        env_kwargs = {**env_kwargs, "risk": {**env_kwargs.get("risk", {}), **change}}
     else:
         uncertainty, params = METHODS[method]
     r = rollout(cond, uncertainty, seeds, env_kwargs=env_kwargs, method_params=params)
@@ -156,7 +161,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     risk = RiskConfig()
     d = 0.3 + 0.3 + risk.margin  # robot + pedestrian radius (defaults) + margin
     jobs, keys = [], []
-    for method in (*cfg.methods, STATIC):
+    for method in (*cfg.methods, STATIC, GOAL):
         for pol in PRIMARY_POLICIES:
             jobs.append((Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), method, seeds,
                          {}))
@@ -180,7 +185,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
         f"on {cfg.workers} worker(s)")
     rolls = dict(zip(keys, _run(jobs, cfg.workers), strict=True))
     res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}, "stopping": {}}
-    for method in (*cfg.methods, STATIC):
+    for method in (*cfg.methods, STATIC, GOAL):
         pooled = _pool([rolls[("primary", method, pol)] for pol in PRIMARY_POLICIES])
         res["primary"][method] = score(pooled)
         res["primary"][method]["by_policy"] = {
@@ -191,6 +196,10 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
             res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
                 pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
+        if method == GOAL:
+            res["primary"][GOAL_MEAN_ONLY] = score(pooled,
+                                                   mean_only_risk(pooled, risk.sigma_floor))
+            res["primary"][GOAL_MEAN_ONLY]["crossing"] = crossing_score(pooled, zero_cov=True)
     for (part, method, key), r in rolls.items():
         if part in ("noise", "scenario", "stopping"):
             res[part].setdefault(str(key), {})[method] = score(r)
@@ -313,13 +322,27 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
-        m for m in (STATIC, "mean_only", "constant_velocity") if m in res["primary"]]
+        m for m in (STATIC, "mean_only", "constant_velocity", GOAL, GOAL_MEAN_ONLY)
+        if m in res["primary"]]
     for name in order:
         s = res["primary"][name]
         label = {"mean_only": "mean only (zero crossing covariance)",
                  "constant_velocity": "constant velocity (tracker draws)",
-                 STATIC: "sigma points, static (no growth to arrival)"}.get(name, name)
+                 STATIC: "sigma points, static (no growth to arrival)",
+                 GOAL: "sigma points + goal direction (`risk.goal_direction`)",
+                 GOAL_MEAN_ONLY: "mean only, goal-direction mean"}.get(name, name)
         lines.append(_prob_row(label, s))
+    prim = res["primary"]
+    if GOAL in prim and "sigma_point" in prim and GOAL_MEAN_ONLY in prim:
+        b = {k: prim[k]["probability"]["brier"] for k in ("sigma_point", "mean_only", GOAL,
+                                                           GOAL_MEAN_ONLY)}
+        lines += ["", f"The goal-direction estimate (off by default) changes the Brier "
+                  f"score from {_f(b['sigma_point'], 4)} to {_f(b[GOAL], 4)} "
+                  f"({100 * (b[GOAL] / b['sigma_point'] - 1):+.1f} %); its mean-only "
+                  f"baseline moves with it ({_f(b['mean_only'], 4)} to "
+                  f"{_f(b[GOAL_MEAN_ONLY], 4)}), so the Brier ratio goes from "
+                  f"{_f(b['sigma_point'] / b['mean_only'], 3)} to "
+                  f"{_f(b[GOAL] / b[GOAL_MEAN_ONLY], 3)}."]
     lines += ["", "By policy (sigma points): " + "; ".join(
         f"`{pol}` ECE {_f(p['ece'])}, max gap {_f(p['max_bin_gap'])}, AUROC {_f(p['auroc'])}"
         for pol, p in res["primary"]["sigma_point"]["by_policy"].items()) + ".", ""]

@@ -20,7 +20,8 @@ from gymnasium.error import ResetNeeded
 from .._validate import check_action, show
 from ..core import crossing_estimator
 from ..core.fastpath import heading_trig
-from ..perception.arrival import grown_heading_variances, time_to_crossing
+from ..perception.arrival import goal_chord_lookahead, grown_heading_variances, time_to_crossing
+from ..perception.intent import GoalDirection
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival, robot_path_end
 from ..world.world import World
@@ -113,6 +114,9 @@ class HRCrossingEnv(gym.Env):
         self._accel = r.max_wheel_accel
         self._discomfort = cfg.discomfort_distance
         self._min_ped_speed = est.min_speed
+        # the pedestrian's goal direction from its track (risk.goal_direction), or None
+        self._goal_dir = (GoalDirection(*self._k.walk, self.control_dt)
+                          if cfg.risk.goal_direction else None)
         self._renderer = None
         self._shield_info = None
         self._trail_r: list = []
@@ -151,6 +155,8 @@ class HRCrossingEnv(gym.Env):
         self._trail_r.clear()
         self._trail_h.clear()
         self._shield_info = None
+        if self._goal_dir is not None:
+            self._goal_dir.restart()
         self._sense()
         obs = self._observe()
         info = self._info(zero_terms(), 0.0)
@@ -220,26 +226,35 @@ class HRCrossingEnv(gym.Env):
             # walking forwards along phi + pi
             vh = -vh
             phh = phh + math.pi if phh <= 0.0 else phh - math.pi
+        risk_cfg = self.config.risk
+        v_min = self._v_min
+        vh_f = vh if vh > v_min else v_min
+        goal_var = None
+        t_look = 0.0
+        if self._goal_dir is not None:
+            # the straight line the pedestrian keeps: its chord heading toward the goal
+            # direction estimated from its track (perception.intent, perception.arrival)
+            g_hat, goal_var = self._goal_dir.update(phh, vh >= self._min_ped_speed)
+            phh, t_look = goal_chord_lookahead(phr, xr, yr, phh, xh, yh, vh_f, g_hat,
+                                               self._k.walk[1], risk_cfg.parallel_sin,
+                                               risk_cfg.horizon)
         self._est_robot = (phr, xr, yr)
         self._est_ped = (phh, xh, yh, vh)
         self._var_v_ped = var_v
         self._v_robot = vr = abs(w.robot_v)
-        risk_cfg = self.config.risk
-        v_min = self._v_min
-        vh_f = vh if vh > v_min else v_min
         # look-ahead: the pedestrian's time to the mean crossing, capped at the horizon
         m = (phr, phh, xr, yr, xh, yh)
         # the mean headings' cosines and sines, once for the look-ahead, the estimate and
         # the observation
         trig = self._trig = heading_trig(m)
-        t_look = 0.0
-        if risk_cfg.grow_to_arrival:
+        if risk_cfg.grow_to_arrival and goal_var is None:
             t_look = min(time_to_crossing(phr, xr, yr, phh, xh, yh, vh_f,
                                           risk_cfg.parallel_sin, trig), risk_cfg.horizon)
         self._ped_cov = ph
         hv0, pv = self._k.odom_var
         hv, phh_var = grown_heading_variances(t_look, hv0, ph[0][0], self._k.walk[0],
-                                              self._k.walk[1], risk_cfg.robot_heading_rate)
+                                              self._k.walk[1], risk_cfg.robot_heading_rate,
+                                              goal_var)
         ph = ((phh_var, ph[0][1], ph[0][2]), ph[1], ph[2])
         self._lookahead = t_look
         xc, yc, pxx, pxy, pyy, s_r, s_h, sin_a, valid = self._estimator.scalar(m, hv, pv, ph,

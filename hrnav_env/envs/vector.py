@@ -73,7 +73,12 @@ from gymnasium.vector.utils import batch_space
 from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
 from ..core import crossing_estimator
-from ..perception.arrival import grown_heading_variances_batch, time_to_crossing_batch
+from ..perception.arrival import (
+    goal_chord_lookahead_batch,
+    grown_heading_variances_batch,
+    time_to_crossing_batch,
+)
+from ..perception.intent import GoalDirectionBatch
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import (
     ConflictRisk,
@@ -143,6 +148,9 @@ class HRCrossingVectorEnv(VectorEnv):
         self._sensor_cov = np.diag(self._k.sensor_var)
 
         m = n * k
+        # every pedestrian's goal direction from its track (risk.goal_direction), or None
+        self._goal_dir = (GoalDirectionBatch(m, *self._k.walk, self.control_dt)
+                          if cfg.risk.goal_direction else None)
         self._steps = np.full(n, -1, dtype=np.int64)  # -1: never reset
         self._ended = np.zeros(n, bool)  # ended and not reset (AutoresetMode.DISABLED)
         self._v_cmd = np.zeros(n)
@@ -332,6 +340,8 @@ class HRCrossingVectorEnv(VectorEnv):
         if self._tracker is not None:
             z = w.measure_pedestrians(env_ids=ids).reshape(-1, 3)
             self._init_tracker(rows, z)
+        if self._goal_dir is not None:
+            self._goal_dir.restart(rows)
         self._sense(ids)
 
     def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
@@ -366,14 +376,22 @@ class HRCrossingVectorEnv(VectorEnv):
         vr = np.abs(np.repeat(w.robots.v, k))[pick]
         rk = cfg.risk
         vh_f = np.where(vh > rk.v_min, vh, rk.v_min)
-        if rk.grow_to_arrival:
+        goal_var = None
+        if self._goal_dir is not None:  # HRCrossingEnv._sense: the chord heading
+            g_hat, goal_var = self._goal_dir.update(
+                phh, vh >= cfg.estimator.min_speed, None if ids is None else pick)
+            phh, t_look = goal_chord_lookahead_batch(phr, xr, yr, phh, xh, yh, vh_f, g_hat,
+                                                     self._k.walk[1], rk.parallel_sin,
+                                                     rk.horizon)
+        elif rk.grow_to_arrival:
             t_look = np.minimum(time_to_crossing_batch(phr, xr, yr, phh, xh, yh, vh_f,
                                                        rk.parallel_sin), rk.horizon)
         else:
             t_look = np.zeros(len(phr))
         hv0, pv = self._k.odom_var
         hv, phh_var = grown_heading_variances_batch(t_look, hv0, ph[:, 0, 0], self._k.walk[0],
-                                                    self._k.walk[1], rk.robot_heading_rate)
+                                                    self._k.walk[1], rk.robot_heading_rate,
+                                                    goal_var)
         # 6-input covariance (phi_R, phi_H, x_R, y_R, x_H, y_H): robot odometry and the
         # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
         grown = ph.copy()

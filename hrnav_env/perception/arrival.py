@@ -23,6 +23,22 @@ zero at ``t = 0``, ``2 sigma^2 x / 3`` for short look-aheads (a random walk's ch
 ``sigma^2`` for long ones (by then the walk has forgotten ``e(0)``):
 :func:`ou_chord_variance`. It adds to the tracker's heading variance.
 
+With a goal-direction estimate (``risk.goal_direction``)
+--------------------------------------------------------
+The walk reverts to ``g``, so the pedestrian's past track says where ``g`` lies:
+:class:`hrnav_env.perception.intent.GoalDirection` estimates it (``g_hat``, error variance
+``V_g``). Given ``e(0)``, the chord heading's mean is ``g + e(0) h(x)`` with
+``h(x) = (1 - e^-x) / x``, and what is left of ``(1/t) int_0^t e`` has variance
+``sigma^2 c(x)``, ``c(x) = 2 (x - 1 + e^-x) / x^2 - h(x)^2``. With ``e(0) ~ psi(0) - g_hat``
+the robot's best straight line is the **predicted chord heading**
+
+    psi_bar = g_hat + h(x) wrap(psi(0) - g_hat),
+    Var(psi_bar - chord) = sigma^2 c(x) + (1 - h(x))^2 V_g
+
+(:func:`goal_chord_heading`, :func:`goal_chord_variance`): the future innovation is
+independent of the past (the OU process is Markov), so the two terms add. ``V_g = sigma^2``
+with ``g_hat = psi(0)`` (no track yet) gives back :func:`ou_chord_variance` exactly.
+
 Robot heading
 -------------
 The robot's own path bends a little before the crossing (its controller steering to the
@@ -71,19 +87,70 @@ def _chord_factor(x: float) -> float:
     return 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
 
 
+def _reversion(x: float) -> float:
+    """``h(x) = (1 - e^-x) / x`` (1 at ``x = 0``): how much of today's offset the chord keeps."""
+    return 1.0 if x <= 0.0 else -math.expm1(-x) / x
+
+
+#: Series of ``c(x) = 2 (x - 1 + e^-x) / x^2 - h(x)^2`` (``c_0 = 0``): the closed form
+#: cancels at small ``x`` as the chord factor's does.
+_A = [2.0 * (-1) ** k / math.factorial(k + 2) for k in range(20)]
+_H = [(-1) ** k / math.factorial(k + 1) for k in range(20)]
+_COND = tuple(_A[k] - sum(_H[i] * _H[k - i] for i in range(k + 1)) for k in range(1, 20))
+del _A, _H
+
+
+def _conditional_factor(x: float) -> float:
+    """``c(x)`` of the module docstring for ``x = t / tau >= 0``."""
+    if x <= 0.0:
+        return 0.0
+    if x < _SERIES_BELOW:
+        f = 0.0
+        for c in reversed(_COND):  # Horner: x (c1 + x (c2 + ...))
+            f = x * (c + f)
+        return f
+    h = -math.expm1(-x) / x
+    return 2.0 * (x - 1.0 + math.exp(-x)) / (x * x) - h * h
+
+
+def goal_chord_heading(t: float, heading: float, goal_heading: float, tau: float) -> float:
+    """Predicted chord heading (rad) over a look-ahead of ``t`` s (module docstring).
+
+    ``heading`` is the tracker's present heading ``psi(0)``, ``goal_heading`` the estimate
+    ``g_hat`` of the walk's goal direction, ``tau`` (s) the OU correlation time. ``t <= 0``
+    gives ``heading``. The result is within pi of ``heading``'s branch of ``goal_heading``.
+    """
+    off = math.remainder(heading - goal_heading, 2.0 * math.pi)
+    return goal_heading + _reversion(t / tau) * off
+
+
+def goal_chord_variance(t: float, goal_var: float, sigma: float, tau: float) -> float:
+    """Variance (rad^2) of the predicted chord heading's error (module docstring):
+    ``sigma^2 c(t / tau) + (1 - h(t / tau))^2 goal_var``; 0 for ``t <= 0``."""
+    if t <= 0.0:
+        return 0.0
+    x = t / tau
+    one_minus_h = 1.0 - _reversion(x)
+    return sigma * sigma * _conditional_factor(x) + one_minus_h * one_minus_h * goal_var
+
+
 def grown_heading_variances(t: float, robot_heading_var: float, human_heading_var: float,
                             walk_sigma: float, walk_tau: float,
-                            robot_heading_rate: float) -> tuple[float, float]:
+                            robot_heading_rate: float,
+                            goal_var: float | None = None) -> tuple[float, float]:
     """Heading variances ``(phi_R, phi_H)`` (rad^2) grown over a look-ahead of ``t`` s.
 
     ``robot_heading_var`` is the odometry's and ``human_heading_var`` the tracker's present
-    variance; the pedestrian's grows by :func:`ou_chord_variance`, the robot's by
-    ``robot_heading_rate * t`` (module docstring).
+    variance; the pedestrian's grows by :func:`ou_chord_variance` (no goal estimate:
+    ``goal_var`` None) or by :func:`goal_chord_variance` around the predicted chord heading
+    of a goal estimate of variance ``goal_var``, the robot's by ``robot_heading_rate * t``
+    (module docstring).
     """
     if t <= 0.0:
         return robot_heading_var, human_heading_var
-    return (robot_heading_var + robot_heading_rate * t,
-            human_heading_var + ou_chord_variance(t, walk_sigma, walk_tau))
+    grow = (ou_chord_variance(t, walk_sigma, walk_tau) if goal_var is None
+            else goal_chord_variance(t, goal_var, walk_sigma, walk_tau))
+    return robot_heading_var + robot_heading_rate * t, human_heading_var + grow
 
 
 def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human: float,
@@ -108,6 +175,31 @@ def time_to_crossing(phi_robot: float, x_robot: float, y_robot: float, phi_human
     return s_h / v_human if s_h > 0.0 else 0.0
 
 
+def goal_chord_lookahead(phi_robot: float, x_robot: float, y_robot: float, heading: float,
+                         x_human: float, y_human: float, v_human: float, goal_heading: float,
+                         tau: float, parallel_sin: float, horizon: float
+                         ) -> tuple[float, float]:
+    """The predicted chord heading and the look-ahead it implies: ``(psi_bar, t)``.
+
+    The look-ahead (:func:`time_to_crossing`, capped at ``horizon``) depends on the heading
+    and the chord heading (:func:`goal_chord_heading`) on the look-ahead: starting from the
+    tracker's ``heading``, :data:`CHORD_PASSES` substitutions settle both (the crossing
+    moves little once the heading is within the walk's std of its chord).
+    """
+    psi = heading
+    t = min(time_to_crossing(phi_robot, x_robot, y_robot, psi, x_human, y_human, v_human,
+                             parallel_sin), horizon)
+    for _ in range(CHORD_PASSES):
+        psi = goal_chord_heading(t, heading, goal_heading, tau)
+        t = min(time_to_crossing(phi_robot, x_robot, y_robot, psi, x_human, y_human,
+                                 v_human, parallel_sin), horizon)
+    return psi, t
+
+
+#: Substitutions of :func:`goal_chord_lookahead`.
+CHORD_PASSES = 2
+
+
 # -- batched twins ------------------------------------------------------------------------
 # The same formulas on numpy arrays (leading axes broadcast), for the vector environment;
 # tests/test_risk_batch.py ties each to its scalar function above.
@@ -128,14 +220,46 @@ def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     return np.where((t <= 0.0) | (sigma == 0.0), 0.0, sigma * sigma * f)
 
 
+def _reversion_batch(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -np.expm1(-x) / x
+    return np.where(x <= 0.0, 1.0, h)
+
+
+def goal_chord_heading_batch(t, heading, goal_heading, tau) -> np.ndarray:
+    """:func:`goal_chord_heading` elementwise."""
+    t, heading, goal_heading = (np.asarray(a, dtype=np.float64) for a in (t, heading,
+                                                                         goal_heading))
+    off = np.remainder(heading - goal_heading + math.pi, 2.0 * math.pi) - math.pi
+    return goal_heading + _reversion_batch(t / tau) * off
+
+
+def goal_chord_variance_batch(t, goal_var, sigma, tau) -> np.ndarray:
+    """:func:`goal_chord_variance` elementwise."""
+    t, goal_var = np.broadcast_arrays(np.asarray(t, dtype=np.float64),
+                                      np.asarray(goal_var, dtype=np.float64))
+    x = np.maximum(t / tau, 0.0)
+    series = np.zeros_like(x)
+    for c in reversed(_COND):
+        series = x * (c + series)
+    h = _reversion_batch(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        closed = 2.0 * (x - 1.0 + np.exp(-x)) / (x * x) - h * h
+    f = np.where(x < _SERIES_BELOW, series, closed)
+    out = sigma * sigma * f + (1.0 - h) ** 2 * goal_var
+    return np.where(t <= 0.0, 0.0, out)
+
+
 def grown_heading_variances_batch(t, robot_heading_var, human_heading_var, walk_sigma,
-                                  walk_tau, robot_heading_rate):
+                                  walk_tau, robot_heading_rate, goal_var=None):
     """:func:`grown_heading_variances` elementwise: ``(phi_R, phi_H)`` variance arrays."""
     t, rv, hv = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
                                       for a in (t, robot_heading_var, human_heading_var)))
     ahead = t > 0.0
     grown_r = np.where(ahead, rv + robot_heading_rate * t, rv)
-    grown_h = np.where(ahead, hv + ou_chord_variance_batch(t, walk_sigma, walk_tau), hv)
+    grow = (ou_chord_variance_batch(t, walk_sigma, walk_tau) if goal_var is None
+            else goal_chord_variance_batch(t, goal_var, walk_sigma, walk_tau))
+    grown_h = np.where(ahead, hv + grow, hv)
     return grown_r, grown_h
 
 
@@ -150,3 +274,17 @@ def time_to_crossing_batch(phi_robot, x_robot, y_robot, phi_human, x_human, y_hu
                ) / den
         t = s_h / v_human
     return np.where((np.abs(den) < parallel_sin) | ~(s_h > 0.0), 0.0, t).astype(np.float64)
+
+
+def goal_chord_lookahead_batch(phi_robot, x_robot, y_robot, heading, x_human, y_human,
+                               v_human, goal_heading, tau: float, parallel_sin: float,
+                               horizon: float):
+    """:func:`goal_chord_lookahead` elementwise: ``(psi_bar, t)`` arrays."""
+    psi = np.asarray(heading, dtype=np.float64)
+    t = np.minimum(time_to_crossing_batch(phi_robot, x_robot, y_robot, psi, x_human, y_human,
+                                          v_human, parallel_sin), horizon)
+    for _ in range(CHORD_PASSES):
+        psi = goal_chord_heading_batch(t, heading, goal_heading, tau)
+        t = np.minimum(time_to_crossing_batch(phi_robot, x_robot, y_robot, psi, x_human,
+                                              y_human, v_human, parallel_sin), horizon)
+    return psi, t

@@ -101,6 +101,15 @@ class RiskConfig:
         estimated (:mod:`hrnav_env.perception.arrival`). False gives the paper's static
         estimate from the present uncertainty only (an ablation: overconfident, see the
         calibration report). Default True.
+    goal_direction : bool
+        Estimate the pedestrian's goal direction from its track
+        (:mod:`hrnav_env.perception.intent`) and predict its straight line along the
+        *chord heading* that reverts from the tracked heading toward it, with the smaller
+        variance that knowing the direction leaves (:mod:`hrnav_env.perception.arrival`).
+        The robot then uses that heading everywhere (crossing, risk, observation); the
+        closest-approach fallback keeps the unconditioned growth. Needs
+        ``grow_to_arrival``. Default False (off in every shipped model; the calibration
+        report scores it beside the default).
     """
 
     margin: float = 0.2
@@ -110,6 +119,7 @@ class RiskConfig:
     parallel_sin: float = 0.05
     robot_heading_rate: float = 0.0
     grow_to_arrival: bool = True
+    goal_direction: bool = False
 
     def __post_init__(self):
         check_real(self.margin, "risk.margin", 0.0, 5.0, unit="m")
@@ -122,6 +132,11 @@ class RiskConfig:
         # frozen dataclass: store the plain bool (numpy bools accepted)
         object.__setattr__(self, "grow_to_arrival",
                            check_flag(self.grow_to_arrival, "risk.grow_to_arrival"))
+        object.__setattr__(self, "goal_direction",
+                           check_flag(self.goal_direction, "risk.goal_direction"))
+        if self.goal_direction and not self.grow_to_arrival:
+            raise ValueError("risk.goal_direction needs risk.grow_to_arrival=True (the "
+                             "goal estimate acts through the growth to the arrival time)")
 
 
 class ConflictRisk(NamedTuple):
