@@ -160,3 +160,56 @@ def test_goal_direction_estimate_sharpens_the_risk_on_fixed_seeds():
     (b_off, _), (b_on, c_on) = scores[False], scores[True]
     assert b_on < 0.98 * b_off, (b_on, b_off)  # measured 0.0456 vs 0.0475
     assert 0.80 < c_on["coverage_2sigma"] < 0.93, c_on
+
+
+def _records(**cols):
+    from hrnav_env.calibration.study import Rollouts
+
+    n = len(next(iter(cols.values())))
+    base = {"lookahead": np.zeros(n), "ped_cov": np.tile(np.eye(3) * 1e-14, (n, 1, 1)),
+            "ped_var_v": np.zeros(n), "robot_phi": np.zeros(n), "robot_x": np.zeros(n),
+            "robot_y": np.zeros(n), "path_end": np.full(n, np.inf), "cost": np.zeros(n)}
+    base.update({k: np.asarray(v, dtype=float) for k, v in cols.items()})
+    r = Rollouts(Condition(), "sampled")
+    r.data = base
+    return r
+
+
+def test_sampled_risk_is_the_straight_motions_event_without_uncertainty():
+    """Robot along +x at 1 m/s from the origin, pedestrian north at 1 m/s from (5, y0):
+    the closest approach of a pedestrian ``delta`` s late is ``|delta| / sqrt(2)`` m, so they
+    meet (centre distance < d = 0.8) exactly when ``|delta| < 0.8 sqrt(2) = 1.13`` s, and
+    not if the robot's goal ends its path first or the meeting lies beyond the horizon."""
+    from hrnav_env.calibration.baselines import sampled_risk
+
+    y0 = [-5.0, -5.5, -5.9, -6.2, -4.0, -5.0, -5.0, -25.0]
+    r = _records(ped_phi=np.full(8, np.pi / 2), ped_x=np.full(8, 5.0), ped_y=y0,
+                 ped_v=np.ones(8), robot_v=np.ones(8), v_cmd=np.ones(8),
+                 path_end=[np.inf] * 5 + [3.0, 4.9, np.inf])
+    p = sampled_risk(r, 0.8, 10.0, 1.0, 0.1, 1.0, n_draws=8, dt=0.01)
+    # delays 0, 0.5, 0.9, 1.2 and -1.0 s; the goal at 3 m ends the path 2.8 m away from
+    # the pedestrian, at 4.9 m 0.14 m from it; the meeting after 25 s is beyond the horizon
+    np.testing.assert_array_equal(p, [1, 1, 1, 0, 1, 0, 1, 0])
+
+
+def test_sampled_risk_spreads_with_the_grown_heading_variance():
+    """A certain conflict at 5 s becomes uncertain once the heading variance is grown to
+    that look-ahead; the fraction matches an independent count over the same geometry."""
+    from hrnav_env.calibration.baselines import sampled_risk
+    from hrnav_env.perception.arrival import ou_chord_variance
+
+    r = _records(ped_phi=[np.pi / 2], ped_x=[5.0], ped_y=[-5.0], ped_v=[1.0], robot_v=[1.0],
+                 v_cmd=[1.0], lookahead=[5.0])
+    p = sampled_risk(r, 0.8, 10.0, 1.0, 0.3, 1.0, n_draws=20000, dt=0.01)[0]
+    # the pedestrian's heading error e moves its crossing of the robot's line by about
+    # 5 tan(e) along it (as timing); it meets when the closest approach is below d
+    sd = np.sqrt(ou_chord_variance(5.0, 0.3, 1.0))
+    e = np.random.default_rng(1).normal(0, sd, 200000)
+    t = np.linspace(0, 10, 1001)
+    hits = 0
+    for ei in e[:4000]:
+        dx = 5.0 + np.cos(np.pi / 2 + ei) * t - t
+        dy = -5.0 + np.sin(np.pi / 2 + ei) * t
+        hits += (dx * dx + dy * dy < 0.64).any()
+    assert 0.2 < p < 0.95
+    assert p == pytest.approx(hits / 4000, abs=0.03)

@@ -190,4 +190,4 @@ def test_envs_with_the_goal_direction_pass_the_checker_and_change_the_cost(env_i
                 break
     # the same world (separations), other predictions (costs)
     np.testing.assert_allclose([s for _, s in costs[True]], [s for _, s in costs[False]])
-    assert any(abs(a[0] - b[0]) > 1e-6 for a, b in zip(costs[True], costs[False]))
+    assert any(abs(a[0] - b[0]) > 1e-6 for a, b in zip(costs[True], costs[False], strict=True))

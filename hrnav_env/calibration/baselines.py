@@ -9,12 +9,22 @@
   and speed), the pedestrian's present state drawn from the tracker's Gaussian; the risk
   is the fraction of draws whose closest approach within the horizon is below
   ``d = r_R + r_H + margin``. No crossing point, no growth of the uncertainty.
+* **sampled straight motions** -- the risk model's own inputs and assumptions without its
+  Gaussian arrival-time gap: the pedestrian's ``(phi, x, y)`` drawn from the tracker's
+  Gaussian with the heading variance grown to the step's look-ahead (the same OU chord
+  growth as the model, :func:`hrnav_env.perception.arrival.ou_chord_variance_batch`), its
+  speed from the tracker's; the robot from its odometry estimate, holding its command
+  (from its speed to the command at the acceleration limit, then cruising; its episode
+  ends where its path enters the goal disc, ``path_end``). The risk is the fraction of
+  draws whose bodies come within ``d`` within the horizon (a fine time grid). It scores
+  what the covariance is worth when nothing is linearised after it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..perception.arrival import ou_chord_variance_batch
 from ..safety.risk import conflict_probability_batch
 
 
@@ -65,4 +75,48 @@ def constant_velocity_risk(r, d: float, horizon: float, n_draws: int = 256,
         t = np.clip(t, 0.0, horizon)
         dx, dy = px + wx * t, py + wy * t
         out[sl] = np.mean(dx * dx + dy * dy < d * d, axis=1)
+    return out
+
+
+def sampled_risk(r, d: float, horizon: float, accel: float, walk_sigma: float,
+                 walk_tau: float, n_draws: int = 256, dt: float = 0.05,
+                 seed: int = 0) -> np.ndarray:
+    """Sampled-straight-motions risk (module docstring), ``n_draws`` draws per step on a
+    time grid of ``dt`` s over ``[0, horizon]``; ``accel`` (m/s^2) is the robot's
+    acceleration limit, ``walk_sigma``/``walk_tau`` the pedestrian's heading process."""
+    n = r.n
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, horizon + 0.5 * dt, dt)
+    grow = ou_chord_variance_batch(r["lookahead"], walk_sigma, walk_tau)
+    chunk = max(1, 2_000_000 // (n_draws * len(t)))
+    for lo in range(0, n, chunk):
+        sl = slice(lo, min(n, lo + chunk))
+        m = sl.stop - sl.start
+        cov = r["ped_cov"][sl].copy()
+        cov[:, 0, 0] += grow[sl]
+        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(3))
+        draw = np.einsum("mij,mkj->mki", chol, rng.standard_normal((m, n_draws, 3)))
+        phi = r["ped_phi"][sl, None] + draw[..., 0]
+        vh = np.maximum(r["ped_v"][sl, None] + np.sqrt(r["ped_var_v"][sl])[:, None]
+                        * rng.standard_normal((m, n_draws)), 0.0)
+        # the robot's distance along its heading at each grid time, (m, T): the ramp from
+        # its speed to the command, then cruising (a command of 0 brakes it to a stop)
+        v0 = r["robot_v"][sl, None]
+        vc = np.maximum(r["v_cmd"][sl, None], 0.0)
+        t_ramp = np.abs(vc - v0) / accel
+        a = np.sign(vc - v0) * accel
+        tt = np.minimum(t, t_ramp)
+        s_r = v0 * tt + 0.5 * a * tt * tt + vc * (t - tt)
+        alive = s_r <= r["path_end"][sl, None]  # the episode ends at the goal
+        c, s = np.cos(r["robot_phi"][sl])[:, None], np.sin(r["robot_phi"][sl])[:, None]
+        # pedestrian minus robot, (m, draws, T)
+        px = (r["ped_x"][sl, None] + draw[..., 1] - r["robot_x"][sl, None])[..., None]
+        py = (r["ped_y"][sl, None] + draw[..., 2] - r["robot_y"][sl, None])[..., None]
+        dx = px + (vh * np.cos(phi))[..., None] * t - (c * s_r)[:, None, :]
+        dy = py + (vh * np.sin(phi))[..., None] * t - (s * s_r)[:, None, :]
+        close = (dx * dx + dy * dy < d * d) & alive[:, None, :]
+        out[sl] = close.any(axis=2).mean(axis=1)
     return out

@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from ..cli import check_output_dir, int_at_least, jsonable
+from ..envs.config import HRCrossingConfig
 from ..safety.risk import RiskConfig
-from .baselines import constant_velocity_risk, mean_only_risk
+from .baselines import constant_velocity_risk, mean_only_risk, sampled_risk
 from .metrics import summarize_crossing, summarize_probabilities
 from .study import (
     FIT_SEED_START,
@@ -160,6 +161,9 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     seeds = list(range(cfg.seed_start, cfg.seed_start + cfg.episodes))
     risk = RiskConfig()
     d = 0.3 + 0.3 + risk.margin  # robot + pedestrian radius (defaults) + margin
+    env_cfg = HRCrossingConfig()
+    accel = env_cfg.robot.max_wheel_accel
+    walk = (PRIMARY.heading_std, env_cfg.pedestrian.heading_tau)  # the primary set's walk
     jobs, keys = [], []
     for method in (*cfg.methods, STATIC, GOAL):
         for pol in PRIMARY_POLICIES:
@@ -196,6 +200,8 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
             res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
                 pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
+            res["primary"]["sampled"] = score(
+                pooled, sampled_risk(pooled, d, risk.horizon, accel, *walk), crossing=False)
         if method == GOAL:
             res["primary"][GOAL_MEAN_ONLY] = score(pooled,
                                                    mean_only_risk(pooled, risk.sigma_floor))
@@ -322,12 +328,14 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
-        m for m in (STATIC, "mean_only", "constant_velocity", GOAL, GOAL_MEAN_ONLY)
+        m for m in (STATIC, "mean_only", "constant_velocity", "sampled", GOAL,
+                    GOAL_MEAN_ONLY)
         if m in res["primary"]]
     for name in order:
         s = res["primary"][name]
         label = {"mean_only": "mean only (zero crossing covariance)",
                  "constant_velocity": "constant velocity (tracker draws)",
+                 "sampled": "sampled straight motions (grown covariance, no Gaussian gap)",
                  STATIC: "sigma points, static (no growth to arrival)",
                  GOAL: "sigma points + goal direction (`risk.goal_direction`)",
                  GOAL_MEAN_ONLY: "mean only, goal-direction mean"}.get(name, name)
