@@ -191,3 +191,78 @@ def test_envs_with_the_goal_direction_pass_the_checker_and_change_the_cost(env_i
     # the same world (separations), other predictions (costs)
     np.testing.assert_allclose([s for _, s in costs[True]], [s for _, s in costs[False]])
     assert any(abs(a[0] - b[0]) > 1e-6 for a, b in zip(costs[True], costs[False], strict=True))
+
+
+def test_heading_quadrature_integrates_gaussian_moments_exactly():
+    from hrnav_env.perception.arrival import heading_quadrature
+
+    for n in (2, 3, 7, 21):
+        z, w = heading_quadrature(n)
+        assert len(z) == len(w) == n and sum(w) == pytest.approx(1.0)
+        for k in range(2 * n):  # E[Z^k] of a standard normal: (k - 1)!! for even k
+            exact = 0.0 if k % 2 else float(np.prod(np.arange(k - 1, 0, -2, dtype=float)))
+            # rounding scales with the terms' size (z ~ 7 at 21 nodes)
+            scale = max(1.0, sum(wi * abs(zi) ** k for zi, wi in zip(z, w, strict=True)))
+            got = sum(wi * zi ** k for zi, wi in zip(z, w, strict=True))
+            assert abs(got - exact) <= 1e-9 * scale, (n, k, got, exact)
+
+
+def test_quadrature_risk_is_the_expectation_over_the_chord_heading():
+    """risk.heading_nodes scores E[risk(psi)] over psi ~ N(psi_bar, grown - present): at many
+    nodes it equals a Monte Carlo average of the same per-heading risk (the crossing from
+    the tracker's present covariance, no growth), and it differs from the default's
+    Gaussian treatment of the same spread."""
+    import gymnasium as gym
+
+    from hrnav_env.core.fastpath import heading_trig
+    from hrnav_env.perception.arrival import heading_quadrature
+    from hrnav_env.safety.risk import conflict_risk
+
+    env = gym.make("HRCrossing-v0", risk={"heading_nodes": 21}).unwrapped
+    plain = gym.make("HRCrossing-v0").unwrapped
+    rng = np.random.default_rng(0)
+    checked, differences = 0, []
+    for seed in range(40):
+        env.reset(seed=seed)
+        plain.reset(seed=seed)
+        for _ in range(15):
+            a = np.array([0.6, 0.0], np.float32)
+            env.step(a)
+            plain.step(a)
+        e = env.estimate()
+        if not (e.conflict.applies and 0.05 < e.conflict.risk < 0.95):
+            continue
+        phr, xr, yr = e.robot_pose
+        phh, xh, yh = e.pedestrian_pose
+        present = e.pedestrian_cov
+        # the env's nodes sit at psi_bar + s z_j; s is the growth's std, the grown heading
+        # variance minus the tracker's present one
+        z = heading_quadrature(21)[0]
+        psi_nodes = [node[0] for node in env._nodes]
+        spread = (psi_nodes[-1] - psi_nodes[0]) / (z[-1] - z[0])
+        s_expected = math.sqrt(ou_chord_variance(e.lookahead, *env._k.walk))
+        assert spread == pytest.approx(s_expected, rel=1e-9)
+        assert psi_nodes[10] == pytest.approx(phh)
+        hv, pv = env._k.odom_var
+        vals = []
+        for psi in phh + spread * rng.standard_normal(4000):
+            m = (phr, psi, xr, yr, xh, yh)
+            xc, yc, pxx, pxy, pyy, *_ = env._estimator.scalar(m, hv, pv, present,
+                                                              heading_trig(m))
+            vals.append(conflict_risk(xc, yc, pxx, pxy, pyy, phr, xr, yr, hv, pv, psi, xh, yh,
+                                      present, e.robot_speed, e.commanded_speed,
+                                      e.pedestrian_speed, e.pedestrian_speed_var,
+                                      env._k.radius_sum, env._accel, env._min_ped_speed, 0.0,
+                                      1.0, env.config.risk, path_end=e.path_end).risk)
+        assert e.conflict.risk == pytest.approx(np.mean(vals), abs=4 * np.std(vals) / 63 + 1e-3)
+        differences.append(abs(e.conflict.risk - plain.estimate().conflict.risk))
+        checked += 1
+    assert checked >= 5
+    assert max(differences) > 0.01, differences
+
+
+def test_heading_nodes_are_validated():
+    for bad in (1, 22, -1, 2.5, True, "7"):
+        with pytest.raises(ValueError, match=r"risk\.heading_nodes"):
+            RiskConfig(heading_nodes=bad)
+    assert RiskConfig(heading_nodes=7).heading_nodes == 7

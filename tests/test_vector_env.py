@@ -50,6 +50,7 @@ CONFIGS = [
     {"observe_crossing": False},
     {"crossing_covariance": False, "uncertainty": "fuzzy_linearization"},
     {"risk": {"goal_direction": True}},
+    {"risk": {"heading_nodes": 5, "goal_direction": True}},
 ]
 
 
@@ -371,8 +372,9 @@ SIGMA_POINT_TOL = 5e-9
 @pytest.mark.parametrize(("kw", "derived_tol"),
                          [({}, SIGMA_POINT_TOL),
                           ({"tracker": "none", "uncertainty": "linearization"}, 1e-9),
-                          ({"risk": {"goal_direction": True}}, SIGMA_POINT_TOL)],
-                         ids=["default", "no-tracker", "goal-direction"])
+                          ({"risk": {"goal_direction": True}}, SIGMA_POINT_TOL),
+                          ({"risk": {"heading_nodes": 7}}, SIGMA_POINT_TOL)],
+                         ids=["default", "no-tracker", "goal-direction", "heading-nodes"])
 def test_every_episode_equals_the_single_envs_across_staggered_autoresets(kw, derived_tol):
     """Env i's k-th episode (not only its first) is the single env's k-th episode after
     reset(seed=s + i), reset(), reset(), ...: an autoreset of one env draws no noise from

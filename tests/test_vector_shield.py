@@ -23,12 +23,15 @@ def _go_to_goal(obs, max_omega):
     return np.stack([policy_action(o, 1.0, True, max_omega) for o in obs])
 
 
-def test_decisions_equal_safety_shield_on_single_envs():
+@pytest.mark.parametrize("kw", [{}, {"risk": {"heading_nodes": 5}}],
+                         ids=["default", "heading-nodes"])
+def test_decisions_equal_safety_shield_on_single_envs(kw):
     """Env i under VectorSafetyShield takes SafetyShield's decisions on the single env reset
     with seed s + i (then reset() at each end), step by step over two episodes each."""
     n, seed = 6, 7000
-    vec = VectorSafetyShield(_vec(n), threshold=0.2)
-    singles = [SafetyShield(gym.make("HRCrossing-v0"), threshold=0.2) for _ in range(n)]
+    vec = VectorSafetyShield(_vec(n, **kw), threshold=0.2)
+    singles = [SafetyShield(gym.make("HRCrossing-v0", **kw), threshold=0.2)
+               for _ in range(n)]
     max_omega = vec.unwrapped.config.robot.max_omega
     obs, _ = vec.reset(seed=seed)
     ref = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]

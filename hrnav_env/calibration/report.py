@@ -63,8 +63,35 @@ STATIC = "sigma_point_static"
 #: The goal-direction variant (``risk.goal_direction``): the chord heading toward the
 #: pedestrian's goal direction estimated from its track (off by default).
 GOAL = "sigma_point_goal"
-#: Its mean-only baseline (the same formula and crossing mean, zero crossing covariance).
+#: The quadrature variant (``risk.heading_nodes = 7``): the risk's expectation over the
+#: chord heading instead of the Gaussian arrival-time gap's share of it (off by default).
+NODES = "sigma_point_nodes"
+#: Both options together.
+GOAL_NODES = "sigma_point_goal_nodes"
+#: The variants (sigma points, every policy of the primary set) and their risk settings.
+VARIANTS = {
+    STATIC: {"grow_to_arrival": False},
+    GOAL: {"goal_direction": True},
+    NODES: {"heading_nodes": 7},
+    GOAL_NODES: {"goal_direction": True, "heading_nodes": 7},
+}
+#: The goal-direction variants' own mean-only baseline (the same formula and crossing
+#: mean, zero crossing covariance): its name, and the variant it is computed from.
 GOAL_MEAN_ONLY = "mean_only_goal"
+#: How the report names each row of the primary table.
+LABELS = {
+    "mean_only": "mean only (zero crossing covariance)",
+    "constant_velocity": "constant velocity (tracker draws)",
+    "sampled": "sampled straight motions (grown covariance, no Gaussian gap)",
+    STATIC: "sigma points, static (no growth to arrival)",
+    GOAL: "sigma points + goal direction (`risk.goal_direction`)",
+    NODES: "sigma points, 7-node heading quadrature (`risk.heading_nodes`)",
+    GOAL_NODES: "sigma points + goal direction + 7-node quadrature",
+    GOAL_MEAN_ONLY: "mean only, goal-direction mean",
+}
+#: Each variant's mean-only baseline for the Brier ratio.
+RATIO_BASE = {"sigma_point": "mean_only", NODES: "mean_only", GOAL: GOAL_MEAN_ONLY,
+              GOAL_NODES: GOAL_MEAN_ONLY}
 PRIMARY = Condition("crossing", 0.1, "go_to_goal")
 NOISE_LEVELS = (0.02, 0.05, 0.1, 0.2, 0.3)
 OTHER_SCENARIOS = ("head_on", "random", "paper")
@@ -109,10 +136,10 @@ class StudyConfig:
 
 def _job(args):
     cond, method, seeds, env_kwargs = args
-    if method in (STATIC, GOAL):
+    if method in VARIANTS:
         uncertainty, params = "sigma_point", {}
-        change = {"grow_to_arrival": False} if method == STATIC else {"goal_direction": True}
-        env_kwargs = {**env_kwargs, "risk": {**env_kwargs.get("risk", {}), **change}}
+        env_kwargs = {**env_kwargs, "risk": {**env_kwargs.get("risk", {}),
+                                             **VARIANTS[method]}}
     else:
         uncertainty, params = METHODS[method]
     r = rollout(cond, uncertainty, seeds, env_kwargs=env_kwargs, method_params=params)
@@ -165,7 +192,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     accel = env_cfg.robot.max_wheel_accel
     walk = (PRIMARY.heading_std, env_cfg.pedestrian.heading_tau)  # the primary set's walk
     jobs, keys = [], []
-    for method in (*cfg.methods, STATIC, GOAL):
+    for method in (*cfg.methods, *VARIANTS):
         for pol in PRIMARY_POLICIES:
             jobs.append((Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), method, seeds,
                          {}))
@@ -189,7 +216,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
         f"on {cfg.workers} worker(s)")
     rolls = dict(zip(keys, _run(jobs, cfg.workers), strict=True))
     res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}, "stopping": {}}
-    for method in (*cfg.methods, STATIC, GOAL):
+    for method in (*cfg.methods, *VARIANTS):
         pooled = _pool([rolls[("primary", method, pol)] for pol in PRIMARY_POLICIES])
         res["primary"][method] = score(pooled)
         res["primary"][method]["by_policy"] = {
@@ -328,29 +355,18 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
-        m for m in (STATIC, "mean_only", "constant_velocity", "sampled", GOAL,
-                    GOAL_MEAN_ONLY)
-        if m in res["primary"]]
+        m for m in (STATIC, "mean_only", "constant_velocity", "sampled", GOAL, NODES,
+                    GOAL_NODES, GOAL_MEAN_ONLY) if m in res["primary"]]
     for name in order:
-        s = res["primary"][name]
-        label = {"mean_only": "mean only (zero crossing covariance)",
-                 "constant_velocity": "constant velocity (tracker draws)",
-                 "sampled": "sampled straight motions (grown covariance, no Gaussian gap)",
-                 STATIC: "sigma points, static (no growth to arrival)",
-                 GOAL: "sigma points + goal direction (`risk.goal_direction`)",
-                 GOAL_MEAN_ONLY: "mean only, goal-direction mean"}.get(name, name)
-        lines.append(_prob_row(label, s))
+        lines.append(_prob_row(LABELS.get(name, name), res["primary"][name]))
     prim = res["primary"]
-    if GOAL in prim and "sigma_point" in prim and GOAL_MEAN_ONLY in prim:
-        b = {k: prim[k]["probability"]["brier"] for k in ("sigma_point", "mean_only", GOAL,
-                                                           GOAL_MEAN_ONLY)}
-        lines += ["", f"The goal-direction estimate (off by default) changes the Brier "
-                  f"score from {_f(b['sigma_point'], 4)} to {_f(b[GOAL], 4)} "
-                  f"({100 * (b[GOAL] / b['sigma_point'] - 1):+.1f} %); its mean-only "
-                  f"baseline moves with it ({_f(b['mean_only'], 4)} to "
-                  f"{_f(b[GOAL_MEAN_ONLY], 4)}), so the Brier ratio goes from "
-                  f"{_f(b['sigma_point'] / b['mean_only'], 3)} to "
-                  f"{_f(b[GOAL] / b[GOAL_MEAN_ONLY], 3)}."]
+    brier = {k: v["probability"]["brier"] for k, v in prim.items()}
+    ratios = [f"{LABELS.get(k, k)} {_f(brier[k], 4)}, {_f(brier[k] / brier[base], 3)}"
+              for k, base in RATIO_BASE.items() if k in brier and base in brier]
+    if len(ratios) > 1:
+        lines += ["", "Brier score and ratio to its own mean-only baseline (the goal-direction "
+                  "mean for the goal variants; the options are off by default): "
+                  + "; ".join(ratios) + "."]
     lines += ["", "By policy (sigma points): " + "; ".join(
         f"`{pol}` ECE {_f(p['ece'])}, max gap {_f(p['max_bin_gap'])}, AUROC {_f(p['auroc'])}"
         for pol, p in res["primary"]["sigma_point"]["by_policy"].items()) + ".", ""]

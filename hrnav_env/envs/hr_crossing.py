@@ -20,7 +20,12 @@ from gymnasium.error import ResetNeeded
 from .._validate import check_action, show
 from ..core import crossing_estimator
 from ..core.fastpath import heading_trig
-from ..perception.arrival import goal_chord_lookahead, grown_heading_variances, time_to_crossing
+from ..perception.arrival import (
+    goal_chord_lookahead,
+    grown_heading_variances,
+    heading_quadrature,
+    time_to_crossing,
+)
 from ..perception.intent import GoalDirection
 from ..perception.tracking import tracker_from_config
 from ..safety.risk import ConflictRisk, conflict_risk, robot_arrival, robot_path_end
@@ -117,6 +122,10 @@ class HRCrossingEnv(gym.Env):
         # the pedestrian's goal direction from its track (risk.goal_direction), or None
         self._goal_dir = (GoalDirection(*self._k.walk, self.control_dt)
                           if cfg.risk.goal_direction else None)
+        # quadrature over the chord heading (risk.heading_nodes), or None
+        self._quadrature = (heading_quadrature(cfg.risk.heading_nodes)
+                            if cfg.risk.heading_nodes else None)
+        self._nodes: list = []
         self._renderer = None
         self._shield_info = None
         self._trail_r: list = []
@@ -265,6 +274,15 @@ class HRCrossingEnv(gym.Env):
                                              valid and vh >= self._min_ped_speed)
         self._path_end = robot_path_end(phr, xr, yr, self._goal[0], self._goal[1],
                                         self._goal_tol, trig[:2])
+        if self._quadrature is not None:
+            # the crossing at each quadrature node of the chord heading, from the tracker's
+            # present covariance (the nodes carry the growth)
+            spread = math.sqrt(max(phh_var - self._ped_cov[0][0], 0.0))
+            self._nodes = []
+            for z, weight in zip(*self._quadrature, strict=True):
+                m_j = (phr, phh + spread * z, xr, yr, xh, yh)
+                self._nodes.append((m_j[1], weight, self._estimator.scalar(
+                    m_j, hv, pv, self._ped_cov, heading_trig(m_j))[:5]))
         self._conflict = self._risk_terms(self._v_cmd)
         self._risk = self._conflict.risk
         # the observation's times to the crossing: the arrival model's, where it scored the
@@ -289,11 +307,23 @@ class HRCrossingEnv(gym.Env):
         phh, xh, yh, vh = self._est_ped
         c = self._crossing
         hv, pv = self._k.odom_var
-        return conflict_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, hv, pv, phh, xh,
-                             yh, self._ped_cov, self._v_robot, v_cmd, vh, self._var_v_ped,
-                             self._k.radius_sum, self._accel, self._min_ped_speed,
-                             self._k.walk[0], self._k.walk[1], self.config.risk,
-                             path_end=self._path_end)
+        terms = conflict_risk(c.xc, c.yc, c.pxx, c.pxy, c.pyy, phr, xr, yr, hv, pv, phh, xh,
+                              yh, self._ped_cov, self._v_robot, v_cmd, vh, self._var_v_ped,
+                              self._k.radius_sum, self._accel, self._min_ped_speed,
+                              self._k.walk[0], self._k.walk[1], self.config.risk,
+                              path_end=self._path_end)
+        if self._quadrature is None:
+            return terms
+        # risk.heading_nodes: the risk's expectation over the chord heading, each node
+        # scored without growth (its spread is the nodes'); the other terms stay the mean's
+        risk = 0.0
+        for psi, weight, (xc, yc, pxx, pxy, pyy) in self._nodes:
+            risk += weight * conflict_risk(
+                xc, yc, pxx, pxy, pyy, phr, xr, yr, hv, pv, psi, xh, yh, self._ped_cov,
+                self._v_robot, v_cmd, vh, self._var_v_ped, self._k.radius_sum, self._accel,
+                self._min_ped_speed, 0.0, self._k.walk[1], self.config.risk,
+                path_end=self._path_end).risk
+        return terms._replace(risk=min(max(risk, 0.0), 1.0))
 
     def estimate(self) -> StepEstimate:
         """What the robot knows this step, named (:class:`StepEstimate`)."""

@@ -76,6 +76,7 @@ from ..core import crossing_estimator
 from ..perception.arrival import (
     goal_chord_lookahead_batch,
     grown_heading_variances_batch,
+    heading_quadrature,
     time_to_crossing_batch,
 )
 from ..perception.intent import GoalDirectionBatch
@@ -151,6 +152,15 @@ class HRCrossingVectorEnv(VectorEnv):
         # every pedestrian's goal direction from its track (risk.goal_direction), or None
         self._goal_dir = (GoalDirectionBatch(m, *self._k.walk, self.control_dt)
                           if cfg.risk.goal_direction else None)
+        # quadrature over the chord heading (risk.heading_nodes): standard-normal nodes
+        # and weights, and each row's node headings and node crossings (m, J)
+        self._quadrature = None
+        if cfg.risk.heading_nodes:
+            z, w = heading_quadrature(cfg.risk.heading_nodes)
+            self._quadrature = (np.array(z), np.array(w))
+            j = len(z)
+            self._nodes = {name: np.zeros((m, j)) for name in
+                           ("psi", "xc", "yc", "pxx", "pxy", "pyy")}
         self._steps = np.full(n, -1, dtype=np.int64)  # -1: never reset
         self._ended = np.zeros(n, bool)  # ended and not reset (AutoresetMode.DISABLED)
         self._v_cmd = np.zeros(n)
@@ -414,6 +424,17 @@ class HRCrossingVectorEnv(VectorEnv):
             phr[::k], xr[::k], yr[::k], R.goal_x[env_rows], R.goal_y[env_rows],
             cfg.robot.goal_tolerance), k)
         self._ped_cov[pick] = ph
+        if self._quadrature is not None:  # HRCrossingEnv._sense: each node's crossing
+            z = self._quadrature[0]
+            rows, j = len(phh), len(z)
+            psi = phh[:, None] + np.sqrt(np.maximum(phh_var - ph[:, 0, 0], 0.0))[:, None] * z
+            rep = [np.repeat(a, j) for a in (phr, xr, yr)]
+            xc_j, yc_j, pxx_j, pxy_j, pyy_j, *_ = self._estimate(
+                (rep[0], psi.reshape(-1), rep[1], rep[2], np.repeat(xh, j), np.repeat(yh, j)),
+                np.repeat(hv, j) if np.ndim(hv) else hv, pv, np.repeat(ph, j, axis=0))
+            for name, value in (("psi", psi), ("xc", xc_j), ("yc", yc_j), ("pxx", pxx_j),
+                                ("pxy", pxy_j), ("pyy", pyy_j)):
+                self._nodes[name][pick] = np.reshape(value, (rows, j))
         v_cmd = np.repeat(self._v_cmd, k)[pick]
         c = self._risk_terms(v_cmd, pick)
         s["risk"][pick] = c.risk
@@ -435,13 +456,30 @@ class HRCrossingVectorEnv(VectorEnv):
         phr, xr, yr = s["phr"][pick], s["xr"][pick], s["yr"][pick]
         phh, xh, yh, vh = s["phh"][pick], s["xh"][pick], s["yh"][pick], s["vh"][pick]
         hv0, pv = self._k.odom_var
-        return conflict_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
-                                   s["pxy"][pick], s["pyy"][pick], phr, xr, yr, hv0, pv, phh,
-                                   xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
-                                   s["var_v"][pick], self._k.radius_sum,
-                                   cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
-                                   self._k.walk[0], self._k.walk[1], cfg.risk,
-                                   path_end=s["path_end"][pick])
+        terms = conflict_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
+                                    s["pxy"][pick], s["pyy"][pick], phr, xr, yr, hv0, pv, phh,
+                                    xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
+                                    s["var_v"][pick], self._k.radius_sum,
+                                    cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
+                                    self._k.walk[0], self._k.walk[1], cfg.risk,
+                                    path_end=s["path_end"][pick])
+        if self._quadrature is None:
+            return terms
+        # HRCrossingEnv._risk_terms: the expectation over the nodes, each without growth
+        w = self._quadrature[1]
+        j = len(w)
+        nd = {name: a[pick].reshape(-1) for name, a in self._nodes.items()}
+        rep = [np.repeat(np.broadcast_to(a, phr.shape), j) for a in
+               (phr, xr, yr, xh, yh, s["vr"][pick], v_cmd, vh, s["var_v"][pick],
+                s["path_end"][pick])]
+        node = conflict_risk_batch(nd["xc"], nd["yc"], nd["pxx"], nd["pxy"], nd["pyy"],
+                                   rep[0], rep[1], rep[2], hv0, pv, nd["psi"], rep[3], rep[4],
+                                   np.repeat(self._ped_cov[pick], j, axis=0), rep[5], rep[6],
+                                   rep[7], rep[8], self._k.radius_sum,
+                                   cfg.robot.max_wheel_accel, cfg.estimator.min_speed, 0.0,
+                                   self._k.walk[1], cfg.risk, path_end=rep[9])
+        risk = np.clip(node.risk.reshape(-1, j) @ w, 0.0, 1.0)
+        return terms._replace(risk=risk)
 
     def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:
         """Each env's risk of its current crossing estimate if the robot were commanded

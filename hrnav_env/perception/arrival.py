@@ -200,6 +200,18 @@ def goal_chord_lookahead(phi_robot: float, x_robot: float, y_robot: float, headi
 CHORD_PASSES = 2
 
 
+def heading_quadrature(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Gauss-Hermite nodes and weights for an expectation over a Gaussian heading.
+
+    ``E[f(psi)] ~ sum_j w_j f(psi_bar + z_j s)`` for ``psi ~ N(psi_bar, s^2)``: the ``n``
+    (>= 1) standard-normal nodes ``z_j`` (the Hermite nodes times sqrt 2) and weights
+    ``w_j`` (summing to 1), exact for polynomials of degree ``2n - 1``. The risk uses it
+    over the chord heading's growth (``risk.heading_nodes``).
+    """
+    x, w = np.polynomial.hermite.hermgauss(int(n))
+    return tuple((math.sqrt(2.0) * x).tolist()), tuple((w / math.sqrt(math.pi)).tolist())
+
+
 # -- batched twins ------------------------------------------------------------------------
 # The same formulas on numpy arrays (leading axes broadcast), for the vector environment;
 # tests/test_risk_batch.py ties each to its scalar function above.

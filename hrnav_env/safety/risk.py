@@ -64,7 +64,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validate import check_flag, check_real
+from .._validate import check_flag, check_integer, check_real
 from ..perception.arrival import grown_heading_variances, grown_heading_variances_batch
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
@@ -110,6 +110,15 @@ class RiskConfig:
         closest-approach fallback keeps the unconditioned growth. Needs
         ``grow_to_arrival``. Default False (off in every shipped model; the calibration
         report scores it beside the default).
+    heading_nodes : int
+        0 (default) or 2-21: score the risk as the expectation over the pedestrian's
+        chord heading by Gauss-Hermite quadrature with this many nodes
+        (:func:`hrnav_env.perception.arrival.heading_quadrature`) instead of folding the
+        heading's growth into the Gaussian arrival-time gap: at each node the crossing is
+        re-estimated with the tracker's present covariance and scored by
+        :func:`conflict_risk` (no growth), and the node risks are averaged with the
+        quadrature weights. The crossing the robot observes stays the grown estimate.
+        ``n`` times the risk's cost per step; the calibration report scores 7 nodes.
     """
 
     margin: float = 0.2
@@ -120,6 +129,7 @@ class RiskConfig:
     robot_heading_rate: float = 0.0
     grow_to_arrival: bool = True
     goal_direction: bool = False
+    heading_nodes: int = 0
 
     def __post_init__(self):
         check_real(self.margin, "risk.margin", 0.0, 5.0, unit="m")
@@ -134,6 +144,11 @@ class RiskConfig:
                            check_flag(self.grow_to_arrival, "risk.grow_to_arrival"))
         object.__setattr__(self, "goal_direction",
                            check_flag(self.goal_direction, "risk.goal_direction"))
+        nodes = check_integer(self.heading_nodes, "risk.heading_nodes", 0, 21)
+        if nodes == 1:
+            raise ValueError("risk.heading_nodes must be 0 (off) or an integer in [2, 21]; "
+                             "got 1")
+        object.__setattr__(self, "heading_nodes", nodes)
         if self.goal_direction and not self.grow_to_arrival:
             raise ValueError("risk.goal_direction needs risk.grow_to_arrival=True (the "
                              "goal estimate acts through the growth to the arrival time)")
