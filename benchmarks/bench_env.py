@@ -6,7 +6,9 @@ Times the raw ``env.unwrapped.step`` and ``reset`` for every ``uncertainty`` met
 same through ``gym.make`` (TimeLimit, OrderEnforcing, PassiveEnvChecker wrappers), the
 world alone (``World.step``: pymunk plus robot and pedestrian models), the tracker and the
 crossing estimate alone, Gymnasium's ``CartPole-v1`` and a bare ``pymunk.Space.step`` with
-two circle bodies. Medians of per-call timings; ratios against CartPole in the same run.
+two circle bodies, and the risk options ``risk.goal_direction`` and ``risk.heading_nodes``
+(off by default) driven to the goal. Medians of per-call timings; ratios against CartPole
+in the same run.
 """
 
 from __future__ import annotations
@@ -114,9 +116,16 @@ def main(argv=None) -> int:
             rows.append((f"  crossing estimate + risk ({method})",
                          per_call(base._sense, n), float("nan")))
         env.close()
-    print(f"{'what':<46} {'step (us)':>10} {'reset (us)':>11} {'step / CartPole':>16}")
+    # the risk options (off by default): what they cost on the states training sees
+    for label, risk in (("goal direction", {"goal_direction": True}),
+                        ("7-node quadrature", {"heading_nodes": 7})):
+        env = gym.make("HRCrossing-v0", risk=risk)
+        rows.append((f"HRCrossing-v0 sigma_point + {label} (to the goal)",
+                     time_goal_seeking(env, max(200, steps // 4)), float("nan")))
+        env.close()
+    print(f"{'what':<60} {'step (us)':>10} {'reset (us)':>11} {'step / CartPole':>16}")
     for name, t_s, t_r in rows:
-        print(f"{name:<46} {t_s * 1e6:>10.2f} {t_r * 1e6:>11.1f} {t_s / t_cart:>15.1f}x")
+        print(f"{name:<60} {t_s * 1e6:>10.2f} {t_r * 1e6:>11.1f} {t_s / t_cart:>15.1f}x")
     return 0
 
 
