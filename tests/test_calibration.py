@@ -1,5 +1,6 @@
 """The calibration study: its geometry, its CLI, and the risk's calibration on fixed seeds."""
 
+import itertools
 import json
 
 import numpy as np
@@ -213,3 +214,15 @@ def test_sampled_risk_spreads_with_the_grown_heading_variance():
         hits += (dx * dx + dy * dy < 0.64).any()
     assert 0.2 < p < 0.95
     assert p == pytest.approx(hits / 4000, abs=0.03)
+
+
+def test_tracker_speed_check_sees_a_larger_process_noise_report_a_larger_variance():
+    from hrnav_env.calibration.report import TRACKER_SPEED_NOISES, tracker_speed_check
+
+    rows = tracker_speed_check(4, 1, log=lambda *_: None)
+    assert [r["speed_noise"] for r in rows] == list(TRACKER_SPEED_NOISES)
+    z = [r["z_std_walking"] for r in rows]
+    # the same trajectories (the tracker does not steer the policies) scored by ever wider
+    # reported variances: the z-scores shrink
+    assert all(a > b for a, b in itertools.pairwise(z)), z
+    assert all(0 < r["ratio"] < 1.5 and 0 < r["standing_share"] < 1 for r in rows)

@@ -18,7 +18,8 @@ held-out seeds :data:`~hrnav_env.calibration.study.TEST_SEED_START` + i:
 ``--fit`` first fits the risk model's one free parameter, ``risk.robot_heading_rate``, on
 the separate fit seeds (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) by the
 crossing points' mean Gaussian NLL, and reports the table; the default in
-:class:`hrnav_env.safety.risk.RiskConfig` is the value it chose.
+:class:`hrnav_env.safety.risk.RiskConfig` is the value it chose. It also checks the
+tracker's speed variance there (:func:`tracker_speed_check`, a diagnostic table).
 """
 
 from __future__ import annotations
@@ -98,6 +99,8 @@ OTHER_SCENARIOS = ("head_on", "random", "paper")
 #: Policies of the "stopping" part (default scenario, 0.1 rad).
 STOPPING_POLICIES = ("stand",)
 FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
+#: ``estimator.tracker_speed_rate_std`` values of the tracker check (m/s/sqrt(s)).
+TRACKER_SPEED_NOISES = (0.02, 0.03, 0.04, 0.05, 0.1)
 #: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
 #: baseline) scores a finite value; small against every method's own std (> 0.05 m).
 NLL_FLOOR = 0.01
@@ -328,6 +331,38 @@ def _policy_text(p) -> str:
     return f"stands {p.wait:g} s, then {text}" if p.wait else text
 
 
+def tracker_speed_check(episodes: int, workers: int, log=print) -> list[dict]:
+    """The tracker's speed calibration on the fit seeds, per ``tracker_speed_rate_std``.
+
+    For each value of :data:`TRACKER_SPEED_NOISES`: the std of the speed error's z-score
+    ``(v_hat - v) / sd`` (1 for an honest variance) on the steps where the pedestrian walks
+    and where it stands at its goal, and the risk's Brier score, its mean-only baseline's
+    and their ratio (sigma points, primary condition, all policies pooled). A diagnostic
+    (the risk's speed term is the tracker's variance): nothing is chosen from it.
+    """
+    seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
+    jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds,
+             {"estimator": {"tracker_speed_rate_std": q}}) for q in TRACKER_SPEED_NOISES
+            for pol in PRIMARY_POLICIES]
+    rolls = _run(jobs, workers)
+    rows, n = [], len(PRIMARY_POLICIES)
+    for i, q in enumerate(TRACKER_SPEED_NOISES):
+        r = _pool(rolls[i * n:(i + 1) * n])
+        z = (r["ped_v"] - r["ped_true_v"]) / np.sqrt(np.maximum(r["ped_var_v"], 1e-12))
+        walking = r["ped_true_v"] > 0.0
+        known = r["known"]
+        e = r["event"][known].astype(float)
+        brier = float(np.mean((r["cost"][known] - e) ** 2))
+        base = float(np.mean((mean_only_risk(r, RiskConfig().sigma_floor)[known] - e) ** 2))
+        rows.append(dict(speed_noise=q, z_std_walking=float(np.std(z[walking])),
+                         z_std_standing=float(np.std(z[~walking])) if (~walking).any()
+                         else math.nan, standing_share=float(np.mean(~walking)),
+                         brier=brier, brier_mean_only=base, ratio=brier / base))
+        log(f"  tracker_speed_rate_std={q:g}: speed z std {rows[-1]['z_std_walking']:.2f} "
+            f"walking, Brier ratio {rows[-1]['ratio']:.3f}")
+    return rows
+
+
 def to_markdown(res: dict, fit: dict | None = None) -> str:
     cfg = res["config"]
     lines = [
@@ -408,6 +443,21 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
                          f" | {100 * r['coverage_2sigma']:.1f} | {r['brier']:.4f} | "
                          f"{r['ece']:.3f} |")
         lines += ["", f"Chosen: {fit['best']:g} (smallest NLL).", ""]
+    if fit and fit.get("tracker"):
+        lines += ["## The tracker's speed variance (fit seeds, a diagnostic)", "",
+                  "Std of the tracked speed's z-score (1 = an honest variance) where the "
+                  "pedestrian walks and where it stands at its goal, and what the risk "
+                  "scores with each `estimator.tracker_speed_rate_std` (the default is "
+                  "0.1):", "",
+                  "| speed noise (m/s/√s) | z std, walking | z std, standing | Brier | "
+                  "mean-only Brier | ratio |", "|---|---|---|---|---|---|"]
+        for r in fit["tracker"]:
+            lines.append(f"| {r['speed_noise']:g} | {r['z_std_walking']:.2f} | "
+                         f"{r['z_std_standing']:.2f} | {r['brier']:.4f} | "
+                         f"{r['brier_mean_only']:.4f} | {r['ratio']:.3f} |")
+        share = fit["tracker"][0]["standing_share"]
+        lines += ["", f"The pedestrian stands at its goal on {100 * share:.0f} % of the steps; "
+                  "a random-walk speed model cannot be honest on both.", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -455,7 +505,10 @@ def main(argv: list[str] | None = None) -> int:
         out = check_output_dir(args.out, "--out")
     except ValueError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    fit = fit_robot_heading_rate(args.episodes, args.workers) if args.fit else None
+    fit = None
+    if args.fit:
+        fit = fit_robot_heading_rate(args.episodes, args.workers)
+        fit["tracker"] = tracker_speed_check(args.episodes, args.workers)
     res = run_study(cfg)
     out.mkdir(parents=True, exist_ok=True)  # again: the run takes minutes
     # the numbers first, so that a failing figure never loses the run

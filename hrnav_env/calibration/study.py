@@ -72,6 +72,7 @@ PREDICTION_FIELDS = (
     "xc", "yc", "pxx", "pxy", "pyy",
     "robot_phi", "robot_x", "robot_y", "robot_v", "v_cmd",
     "ped_phi", "ped_x", "ped_y", "ped_v", "ped_var_v", "ped_cov", "path_end",
+    "ped_true_v",  # the pedestrian's true speed (the tracker's own calibration, report.py)
 )
 #: What then happened (filled once the episode is over).
 OUTCOME_FIELDS = ("event", "known", "real_x", "real_y", "has_real", "real_gap")
@@ -255,7 +256,7 @@ def _record(rows: dict, env, info: dict, ep: int, k: int) -> None:
         cr.xc, cr.yc, cr.pxx, cr.pxy, cr.pyy,
         phr, xr, yr, e.robot_speed, e.commanded_speed,
         phh, xh, yh, e.pedestrian_speed, e.pedestrian_speed_var, e.pedestrian_cov,
-        e.path_end,
+        e.path_end, info["pedestrian"]["true"][3],
     )
     for name, v in zip(PREDICTION_FIELDS, values, strict=True):
         rows[name].append(v)
