@@ -68,7 +68,9 @@ class EstimatorConfig:
         Default 0.1, chosen on the calibration-fit seeds so that the tracker's speed std
         matches its actual error (0.082 vs 0.085 m/s, steps 5-15 of the default scenario);
         the earlier 0.3 doubled it, and the risk's speed term carries it
-        (docs/calibration/report.md).
+        (docs/calibration/report.md). Over all walking steps it overstates the error
+        (z-score std 0.55; 0.94 at 0.03) and once the pedestrian stands at its goal it
+        understates it (3.4): the report's tracker table (``--fit``).
     min_speed : float
         Below this pedestrian speed (m/s, as tracked), in (0, 10], the walking direction
         is meaningless and the crossing is reported invalid.
