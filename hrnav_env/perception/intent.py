@@ -18,9 +18,11 @@ record's running sums (trapezoid rule over the control steps) for one pedestrian
 Headings are taken relative to the record's first one (so the sums never wrap). The record
 restarts when the pedestrian stands (no heading to learn from) and when its tracked
 heading leaves the estimate by more than :data:`RESTART_SIGMAS` walk stds plus
-:data:`RESTART_SLACK`: a walk of this model does that with probability below 1e-6, so the
-pedestrian has turned to a new goal (or been pushed off its course) and the old record
-describes a direction it no longer keeps.
+:data:`RESTART_SLACK`. The deviation's std is at most ``sqrt(2) sigma`` (the walk's offset
+and the estimate's error, each at most ``sigma``), so a walk of this model crosses the limit
+on a given step with probability below 5e-4 at any ``sigma`` and below 1e-6 at the default
+0.1 rad: past it the pedestrian has turned to a new goal (or been pushed off its course),
+and the old record describes a direction it no longer keeps.
 
 Where the walker is not the OU walker (social forces bending its course), the estimate is
 the same formula applied to a process it does not describe: the calibration study measures
