@@ -118,7 +118,8 @@ def goal_chord_heading(t: float, heading: float, goal_heading: float, tau: float
 
     ``heading`` is the tracker's present heading ``psi(0)``, ``goal_heading`` the estimate
     ``g_hat`` of the walk's goal direction, ``tau`` (s) the OU correlation time. ``t <= 0``
-    gives ``heading``. The result is within pi of ``heading``'s branch of ``goal_heading``.
+    gives ``heading`` (to the branch nearest ``goal_heading``: the result is not wrapped,
+    it lies within pi of ``goal_heading``).
     """
     off = math.remainder(heading - goal_heading, 2.0 * math.pi)
     return goal_heading + _reversion(t / tau) * off
