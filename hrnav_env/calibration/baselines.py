@@ -28,6 +28,24 @@ from ..perception.arrival import ou_chord_variance_batch
 from ..safety.risk import conflict_probability_batch
 
 
+def _tracker_draws(r, sl: slice, rng, n_draws: int, heading_growth=None):
+    """The pedestrian's ``(phi, x, y, v)`` drawn ``n_draws`` times for each step of the rows
+    ``sl`` of the records ``r``: the pose from the tracker's Gaussian (its heading variance
+    plus ``heading_growth[sl]`` if given), the speed from the tracker's speed variance;
+    four arrays of shape ``(steps, n_draws)``."""
+    cov = r["ped_cov"][sl]
+    if heading_growth is not None:
+        cov = cov.copy()
+        cov[:, 0, 0] += heading_growth[sl]
+    m = len(cov)
+    chol = np.linalg.cholesky(cov + 1e-12 * np.eye(3))
+    draw = np.einsum("mij,mkj->mki", chol, rng.standard_normal((m, n_draws, 3)))
+    vh = r["ped_v"][sl, None] + np.sqrt(r["ped_var_v"][sl])[:, None] * rng.standard_normal(
+        (m, n_draws))
+    return (r["ped_phi"][sl, None] + draw[..., 0], r["ped_x"][sl, None] + draw[..., 1],
+            r["ped_y"][sl, None] + draw[..., 2], vh)
+
+
 def mean_only_risk(r, sigma_floor: float) -> np.ndarray:
     """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`.
 
@@ -51,17 +69,8 @@ def constant_velocity_risk(r, d: float, horizon: float, n_draws: int = 256,
     chunk = max(1, 200_000 // n_draws)
     for lo in range(0, n, chunk):
         sl = slice(lo, min(n, lo + chunk))
-        m = sl.stop - sl.start
-        cov = r["ped_cov"][sl]
         # pedestrian (phi, x, y) draws from the tracker; speed from its own variance
-        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(3))
-        z = rng.standard_normal((m, n_draws, 3))
-        draw = np.einsum("mij,mkj->mki", chol, z)
-        phi = r["ped_phi"][sl, None] + draw[..., 0]
-        xh = r["ped_x"][sl, None] + draw[..., 1]
-        yh = r["ped_y"][sl, None] + draw[..., 2]
-        vh = r["ped_v"][sl, None] + np.sqrt(r["ped_var_v"][sl])[:, None] * rng.standard_normal(
-            (m, n_draws))
+        phi, xh, yh, vh = _tracker_draws(r, sl, rng, n_draws)
         vr = r["v_cmd"][sl, None]
         ux, uy = np.cos(r["robot_phi"][sl])[:, None], np.sin(r["robot_phi"][sl])[:, None]
         # relative position and velocity, pedestrian minus robot
@@ -94,14 +103,8 @@ def sampled_risk(r, d: float, horizon: float, accel: float, walk_sigma: float,
     chunk = max(1, 2_000_000 // (n_draws * len(t)))
     for lo in range(0, n, chunk):
         sl = slice(lo, min(n, lo + chunk))
-        m = sl.stop - sl.start
-        cov = r["ped_cov"][sl].copy()
-        cov[:, 0, 0] += grow[sl]
-        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(3))
-        draw = np.einsum("mij,mkj->mki", chol, rng.standard_normal((m, n_draws, 3)))
-        phi = r["ped_phi"][sl, None] + draw[..., 0]
-        vh = np.maximum(r["ped_v"][sl, None] + np.sqrt(r["ped_var_v"][sl])[:, None]
-                        * rng.standard_normal((m, n_draws)), 0.0)
+        phi, xh, yh, vh = _tracker_draws(r, sl, rng, n_draws, grow)
+        vh = np.maximum(vh, 0.0)
         # the robot's distance along its heading at each grid time, (m, T): the ramp from
         # its speed to the command, then cruising (a command of 0 brakes it to a stop)
         v0 = r["robot_v"][sl, None]
@@ -113,8 +116,8 @@ def sampled_risk(r, d: float, horizon: float, accel: float, walk_sigma: float,
         alive = s_r <= r["path_end"][sl, None]  # the episode ends at the goal
         c, s = np.cos(r["robot_phi"][sl])[:, None], np.sin(r["robot_phi"][sl])[:, None]
         # pedestrian minus robot, (m, draws, T)
-        px = (r["ped_x"][sl, None] + draw[..., 1] - r["robot_x"][sl, None])[..., None]
-        py = (r["ped_y"][sl, None] + draw[..., 2] - r["robot_y"][sl, None])[..., None]
+        px = (xh - r["robot_x"][sl, None])[..., None]
+        py = (yh - r["robot_y"][sl, None])[..., None]
         dx = px + (vh * np.cos(phi))[..., None] * t - (c * s_r)[:, None, :]
         dy = py + (vh * np.sin(phi))[..., None] * t - (s * s_r)[:, None, :]
         close = (dx * dx + dy * dy < d * d) & alive[:, None, :]

@@ -189,9 +189,9 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
     """Run every part of the study; returns the nested result dict of the report."""
     t0 = time.perf_counter()
     seeds = list(range(cfg.seed_start, cfg.seed_start + cfg.episodes))
-    risk = RiskConfig()
-    d = 0.3 + 0.3 + risk.margin  # robot + pedestrian radius (defaults) + margin
     env_cfg = HRCrossingConfig()
+    risk = env_cfg.risk
+    d = env_cfg.step_scalars().radius_sum + risk.margin  # the event's centre distance
     accel = env_cfg.robot.max_wheel_accel
     walk = (PRIMARY.heading_std, env_cfg.pedestrian.heading_tau)  # the primary set's walk
     jobs, keys = [], []
@@ -283,17 +283,23 @@ def check_targets(primary: dict) -> list[dict]:
     ]
 
 
+def _fit_sweep(episodes: int, workers: int, settings: list[dict]):
+    """Sigma-point rollouts of the primary condition on the fit seeds, once per entry of
+    ``settings`` (env keyword arguments): ``(seeds, [pooled rollouts of every primary
+    policy, one per setting])``."""
+    seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
+    jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds, kw)
+            for kw in settings for pol in PRIMARY_POLICIES]
+    rolls, n = _run(jobs, workers), len(PRIMARY_POLICIES)
+    return seeds, [_pool(rolls[i * n:(i + 1) * n]) for i in range(len(settings))]
+
+
 def fit_robot_heading_rate(episodes: int, workers: int, log=print) -> dict:
     """Grid-fit ``risk.robot_heading_rate`` on the fit seeds by the crossing NLL."""
-    seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
-    jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds,
-             {"risk": {"robot_heading_rate": rate}}) for rate in FIT_RATES
-            for pol in PRIMARY_POLICIES]
-    rolls = _run(jobs, workers)
+    seeds, pooled_rolls = _fit_sweep(
+        episodes, workers, [{"risk": {"robot_heading_rate": rate}} for rate in FIT_RATES])
     rows = []
-    for i, rate in enumerate(FIT_RATES):
-        n = len(PRIMARY_POLICIES)
-        pooled = _pool(rolls[i * n:(i + 1) * n])
+    for rate, pooled in zip(FIT_RATES, pooled_rolls, strict=True):
         s = score(pooled)
         rows.append(dict(rate=rate, nll=s["crossing"]["mean_nll"],
                          coverage_1sigma=s["crossing"]["coverage_1sigma"],
@@ -340,14 +346,11 @@ def tracker_speed_check(episodes: int, workers: int, log=print) -> list[dict]:
     and their ratio (sigma points, primary condition, all policies pooled). A diagnostic
     (the risk's speed term is the tracker's variance): nothing is chosen from it.
     """
-    seeds = list(range(FIT_SEED_START, FIT_SEED_START + episodes))
-    jobs = [(Condition(PRIMARY.scenario, PRIMARY.heading_std, pol), "sigma_point", seeds,
-             {"estimator": {"tracker_speed_rate_std": q}}) for q in TRACKER_SPEED_NOISES
-            for pol in PRIMARY_POLICIES]
-    rolls = _run(jobs, workers)
-    rows, n = [], len(PRIMARY_POLICIES)
-    for i, q in enumerate(TRACKER_SPEED_NOISES):
-        r = _pool(rolls[i * n:(i + 1) * n])
+    _, pooled_rolls = _fit_sweep(
+        episodes, workers,
+        [{"estimator": {"tracker_speed_rate_std": q}} for q in TRACKER_SPEED_NOISES])
+    rows = []
+    for q, r in zip(TRACKER_SPEED_NOISES, pooled_rolls, strict=True):
         z = (r["ped_v"] - r["ped_true_v"]) / np.sqrt(np.maximum(r["ped_var_v"], 1e-12))
         walking = r["ped_true_v"] > 0.0
         known = r["known"]

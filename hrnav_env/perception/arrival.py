@@ -76,13 +76,18 @@ _SERIES_BELOW = 0.5
 _SERIES = tuple(2.0 * (-1) ** (k + 1) * (k + 1) / math.factorial(k + 2) for k in range(1, 19))
 
 
+def _series(coeffs, x):
+    """``x (c1 + x (c2 + ...))`` by Horner's rule, for a float or elementwise on an array."""
+    f = 0.0
+    for c in reversed(coeffs):
+        f = x * (c + f)
+    return f
+
+
 def _chord_factor(x: float) -> float:
     """``Var / sigma^2`` of the module docstring for ``x = t / tau > 0``."""
     if x < _SERIES_BELOW:
-        f = 0.0
-        for c in reversed(_SERIES):  # Horner: x (c1 + x (c2 + ...))
-            f = x * (c + f)
-        return f
+        return _series(_SERIES, x)
     ex = math.exp(-x)
     return 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
 
@@ -105,11 +110,8 @@ def _conditional_factor(x: float) -> float:
     if x <= 0.0:
         return 0.0
     if x < _SERIES_BELOW:
-        f = 0.0
-        for c in reversed(_COND):  # Horner: x (c1 + x (c2 + ...))
-            f = x * (c + f)
-        return f
-    h = -math.expm1(-x) / x
+        return _series(_COND, x)
+    h = _reversion(x)
     return 2.0 * (x - 1.0 + math.exp(-x)) / (x * x) - h * h
 
 
@@ -223,9 +225,7 @@ def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     t, sigma, tau = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
                                           for a in (t, sigma, tau)))
     x = t / tau
-    series = np.zeros_like(x)
-    for c in reversed(_SERIES):  # the scalar's Horner sum, elementwise
-        series = x * (c + series)
+    series = _series(_SERIES, x)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ex = np.exp(-x)
         closed = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
@@ -252,9 +252,7 @@ def goal_chord_variance_batch(t, goal_var, sigma, tau) -> np.ndarray:
     t, goal_var = np.broadcast_arrays(np.asarray(t, dtype=np.float64),
                                       np.asarray(goal_var, dtype=np.float64))
     x = np.maximum(t / tau, 0.0)
-    series = np.zeros_like(x)
-    for c in reversed(_COND):
-        series = x * (c + series)
+    series = _series(_COND, x)
     h = _reversion_batch(x)
     with np.errstate(divide="ignore", invalid="ignore"):
         closed = 2.0 * (x - 1.0 + np.exp(-x)) / (x * x) - h * h
