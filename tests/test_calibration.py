@@ -88,6 +88,20 @@ def test_cli_quick_run_writes_the_report(tmp_path):
     for name in ("report.md", "reliability.png", "coverage.png"):
         assert (out / name).stat().st_size > 0
     assert "Targets" in (out / "report.md").read_text()
+    # the paired ratio and the targets carry their episode intervals
+    ratio = rep["brier_ratios"]["sigma_point"]
+    assert ratio["base"] == "mean_only" and ratio["ci"][0] <= ratio["ratio"] <= ratio["ci"][1]
+    by_name = {t["name"]: t for t in rep["targets"]}
+    assert by_name["Brier <= 0.85 x mean-only Brier"]["value"] == ratio["ratio"]
+
+
+def test_cli_seed_set_moves_the_held_out_seeds(tmp_path):
+    out = tmp_path / "cal"
+    assert main(["--episodes", "2", "--quick", "--methods", "sigma_point", "--workers", "1",
+                 "--out", str(out), "--json", "--no-figures", "--seed-set", "3"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["config"]["seed_start"] == 3_030_000
+    assert "3030000..3030001" in (out / "report.md").read_text()
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -95,6 +109,9 @@ def test_cli_quick_run_writes_the_report(tmp_path):
     (["--episodes", "x"], "--episodes"),
     (["--methods", "sigma_point,telepathy"], "methods"),
     (["--workers", "0"], "--workers"),
+    (["--seed-set", "-1"], "--seed-set"),
+    (["--seed-set", "100"], "--seed-set"),
+    (["--seed-set", "2", "--episodes", "10001"], "--seed-set"),
 ])
 def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:

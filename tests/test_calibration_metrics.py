@@ -206,6 +206,98 @@ def test_bootstrap_skips_nan_replicates_and_summary_reports_cis():
     assert s["n"] == 500 and s["base_rate"] == pytest.approx(np.mean(yy))
 
 
+def _bin_gap(k):
+    """The gap of bin ``k`` of the reliability table, as a bootstrap metric."""
+    def fn(pp, yy):
+        t = M.reliability_table(pp, yy)
+        return t["observed_rate"][k] - t["mean_predicted"][k]
+    return fn
+
+
+def _episode_data(seed, n_ep, length, shift=0.0):
+    """A forecast calibrated by construction (``shift`` 0): every episode has one true
+    probability, predicted at each of its steps, and one outcome shared by all of them."""
+    rng = np.random.default_rng(seed)
+    pe = rng.random(n_ep)
+    ye = (rng.random(n_ep) < pe).astype(float)
+    p = np.clip(np.repeat(pe, length) + shift, 0.0, 1.0)
+    return p, np.repeat(ye, length), np.repeat(np.arange(n_ep), length)
+
+
+def test_bin_gap_intervals_are_the_bootstrap_of_each_bins_gap():
+    # the fast per-group sums against bootstrap_ci re-binning every resample (same seed)
+    p, y, g = _episode_data(5, 120, 9)
+    p = np.clip(p + np.random.default_rng(6).normal(0.0, 0.03, p.size), 0.0, 1.0)
+    iv = M.bin_gap_intervals(p, y, g, n_boot=60, seed=4)
+    table = M.reliability_table(p, y)
+    np.testing.assert_allclose(iv["gap"], table["observed_rate"] - table["mean_predicted"],
+                               atol=1e-12)
+    for k in range(10):
+        lo, hi = M.bootstrap_ci(_bin_gap(k), p, y, n_boot=60, seed=4, groups=g)
+        assert (iv["gap_lo"][k], iv["gap_hi"][k]) == pytest.approx((lo, hi), abs=1e-12)
+        members = (np.minimum((p * 10).astype(int), 9) == k) | ((k == 9) & (p == 1.0))
+        assert iv["episodes"][k] == np.unique(g[members]).size
+        assert iv["obs_lo"][k] <= table["observed_rate"][k] <= iv["obs_hi"][k] or (
+            iv["obs_lo"][k] == pytest.approx(table["observed_rate"][k]))
+    with pytest.raises(ValueError, match="groups"):
+        M.bin_gap_intervals(p, y, None)
+
+
+def test_episode_intervals_cover_a_calibrated_forecast_where_wilson_intervals_do_not():
+    # 40 data sets of 800 episodes x 20 steps (about 80 episodes per bin, the regime of
+    # the study's few hundred); each bin's true gap is 0. Episode intervals cover it about
+    # 95 % of the time; Wilson intervals, which count 20 copies of one outcome as 20
+    # trials, far less often.
+    episode, wilson, n = 0, 0, 0
+    for rep in range(40):
+        p, y, g = _episode_data(100 + rep, 800, 20)
+        table = M.reliability_table(p, y)
+        iv = M.bin_gap_intervals(p, y, g, n_boot=200, seed=rep)
+        for k in np.flatnonzero(table["count"] >= 200):
+            n += 1
+            episode += iv["gap_lo"][k] <= 0.0 <= iv["gap_hi"][k]
+            wilson += table["lo"][k] <= table["mean_predicted"][k] <= table["hi"][k]
+    assert n == 400
+    assert 0.90 <= episode / n <= 0.99
+    assert wilson / n < 0.6
+
+
+def test_bin_verdicts_separate_a_shifted_forecast_from_a_calibrated_one():
+    from hrnav_env.calibration.report import bin_verdicts
+
+    p, y, g = _episode_data(7, 3000, 10)
+    calibrated = bin_verdicts(M.summarize_probabilities(p, y, groups=g, n_boot=100), 0.08)
+    assert calibrated["beyond"] == [] and len(calibrated["biased"]) <= 2
+    assert len(calibrated["within"]) >= 8
+    p_low, y_low, g_low = _episode_data(7, 3000, 10, shift=-0.2)  # under-predicts by 0.2
+    low = bin_verdicts(M.summarize_probabilities(p_low, y_low, groups=g_low, n_boot=100), 0.08)
+    assert len(low["beyond"]) >= 6 and low["within"] == [] and len(low["biased"]) >= 8
+    lo, hi = low["worst_ci"]
+    assert lo > 0.08 and lo <= hi
+
+
+def test_brier_ratio_ci_is_the_paired_episode_bootstrap():
+    p_ref, y, g = _episode_data(8, 80, 12)
+    rng = np.random.default_rng(9)
+    p = np.clip(p_ref + rng.normal(0.0, 0.1, p_ref.size), 0.0, 1.0)
+    lo, hi = M.brier_ratio_ci(p, p_ref, y, g, n_boot=150, seed=2)
+    # the documented resampling rule, re-implemented: 80 episode draws per resample
+    draws = np.random.default_rng(2)
+    ratios = []
+    for _ in range(150):
+        pick = draws.integers(0, 80, size=80)
+        take = np.concatenate([np.flatnonzero(g == e) for e in pick])
+        ratios.append(np.mean((p[take] - y[take]) ** 2) / np.mean((p_ref[take] - y[take]) ** 2))
+    assert (lo, hi) == pytest.approx(tuple(np.quantile(ratios, [0.025, 0.975])), rel=1e-10)
+    ratio = np.mean((p - y) ** 2) / np.mean((p_ref - y) ** 2)
+    assert lo <= ratio <= hi and lo > 1.0  # the noisy copy is worse on every resample
+    assert M.brier_ratio_ci(p_ref, p_ref, y, g, n_boot=20) == (1.0, 1.0)
+    with pytest.raises(ValueError, match="p_ref"):
+        M.brier_ratio_ci(p, p_ref[:-1], y, g)
+    with pytest.raises(ValueError, match="groups"):
+        M.brier_ratio_ci(p, p_ref, y, None)
+
+
 # ----------------------------------------------------------------------------- crossing points
 
 
@@ -244,6 +336,25 @@ def test_coverage_of_samples_from_the_predicted_gaussians():
     assert s["coverage_1sigma"] == cover[1] and s["coverage_2sigma"] == cover[2]
     assert s["median_d2"] == pytest.approx(2 * math.log(2), rel=0.03)  # chi2(2) median
     assert s["expected_2sigma"] == pytest.approx(0.8647, abs=1e-4)
+
+
+def test_crossing_intervals_are_the_episode_bootstrap_of_coverage_and_nll():
+    x, mean, cov = _gaussians(23, 600)
+    g = np.arange(600) // 6  # 100 episodes of 6 points
+    s = M.summarize_crossing(x, mean, cov, groups=g, n_boot=80, seed=5)
+    assert "coverage_2sigma_ci" not in M.summarize_crossing(x, mean, cov)
+    d2 = M.mahalanobis_sq(x, mean, cov)
+    nll = M.gaussian_nll(x, mean, cov)
+    # bootstrap_ci re-scoring every resample of the same seed is the oracle; its metric
+    # sees the points' indices through p (a probability-valued stand-in) and looks them up
+    idx = np.arange(600) / 599.0
+    for key, values in (("coverage_1sigma", d2 <= 1.0), ("coverage_2sigma", d2 <= 4.0),
+                        ("mean_nll", nll)):
+        def fn(pp, _yy, v=values):
+            return float(np.mean(v[np.rint(pp * 599).astype(int)]))
+        lo, hi = M.bootstrap_ci(fn, idx, np.zeros(600), n_boot=80, seed=5, groups=g)
+        assert s[f"{key}_ci"] == pytest.approx([lo, hi], abs=1e-12)
+        assert lo <= s[key] <= hi
 
 
 def test_singular_covariances_give_inf_or_zero_without_warnings():

@@ -25,6 +25,11 @@ Probabilities (``p``: 1-D, finite, in [0, 1]; ``y``: 1-D, same length, entries 0
   ``min_count`` steps (a bin that small has a Wilson half-width of a few percent at most).
 * **Bootstrap CI** -- 95 % percentile interval of any of these metrics; steps of one
   episode are correlated, so whole episodes (``groups``) are resampled with replacement.
+  :func:`bin_gap_intervals` gives each reliability bin's ``obs_b - pred_b`` such an
+  interval, and :func:`brier_ratio_ci` the ratio of two forecasts' Brier scores on the same
+  resamples. A bin's Wilson interval treats its steps as independent; when the steps of an
+  episode share one outcome it is far too narrow, and the episode intervals are the ones
+  to judge a bin's gap by.
 
 Crossing points (``x``, ``mean``: (N, 2); ``cov``: (N, 2, 2) symmetric PSD):
 
@@ -45,6 +50,7 @@ Bad input raises ``ValueError`` naming the argument.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -63,7 +69,9 @@ Z95 = 1.959963984540054
 __all__ = [
     "Z95",
     "auroc",
+    "bin_gap_intervals",
     "bootstrap_ci",
+    "brier_ratio_ci",
     "brier_score",
     "brier_skill",
     "ellipse_coverage",
@@ -304,20 +312,120 @@ def bootstrap_ci(metric_fn: Callable, p, y, n_boot: int = 200, seed: int = 0,
     level = check_open_unit(level, "level")
     gid = _group_index(groups, p.size)
     n_groups = int(gid.max()) + 1
-    rng = np.random.default_rng(seed)
     steps = np.arange(p.size)
     values = np.empty(n_boot)
-    for i in range(n_boot):
-        # how often each group is drawn; a step is repeated as often as its group
-        mult = np.bincount(rng.integers(0, n_groups, size=n_groups), minlength=n_groups)
+    for i, mult in enumerate(_group_draws(n_groups, n_boot, seed)):
+        # a step is repeated as often as its group is drawn
         take = np.repeat(steps, mult[gid])
         values[i] = metric_fn(p[take], y[take])
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return math.nan, math.nan
+    return _percentile_interval(values, level)
+
+
+def _group_draws(n_groups: int, n_boot: int, seed: int) -> np.ndarray:
+    """(n_boot, n_groups) multiplicities: how often each group is drawn in each resample
+    of ``n_groups`` draws with replacement (the one resampling rule of this module)."""
+    rng = np.random.default_rng(seed)
+    out = np.empty((n_boot, n_groups), dtype=np.int64)
+    for i in range(n_boot):
+        out[i] = np.bincount(rng.integers(0, n_groups, size=n_groups), minlength=n_groups)
+    return out
+
+
+def _percentile_interval(values: np.ndarray, level: float, axis: int = 0):
+    """Percentile interval of bootstrap replicates along ``axis``, NaN replicates left out
+    (NaN where all are)."""
     a = 0.5 * (1.0 - level)
-    lo, hi = np.quantile(values, [a, 1.0 - a])
-    return float(lo), float(hi)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = values[np.isfinite(values)]
+        if values.size == 0:
+            return math.nan, math.nan
+        lo, hi = np.quantile(values, [a, 1.0 - a])
+        return float(lo), float(hi)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN column gives NaN
+        lo, hi = np.nanquantile(values, [a, 1.0 - a], axis=axis)
+    return lo, hi
+
+
+def _group_sums(gid: np.ndarray, n_groups: int, *columns) -> np.ndarray:
+    """(n_groups, len(columns)) per-group sums of each 1-D step column."""
+    return np.stack([np.bincount(gid, weights=c, minlength=n_groups) for c in columns],
+                    axis=1)
+
+
+def bin_gap_intervals(p, y, groups, *, n_bins: int = 10, n_boot: int = 200, seed: int = 0,
+                      level: float = 0.95) -> dict[str, np.ndarray]:
+    """Episode-bootstrap intervals of every reliability bin's gap ``obs_b - pred_b``.
+
+    The resamples are those of :func:`bootstrap_ci` (whole groups, same ``seed``): in each,
+    a bin's count, events and summed predictions are the drawn groups' sums, so its gap is
+    exactly :func:`reliability_table`'s on the resampled steps. Returns per bin (arrays of
+    ``n_bins``): ``gap`` (the point estimate), ``gap_lo``, ``gap_hi`` (percentile interval
+    at ``level``; NaN for an empty bin), ``obs_lo``, ``obs_hi`` (the same for the observed
+    rate) and ``episodes`` (groups with a step in the bin).
+    """
+    p, y = _check_pairs(p, y)
+    if groups is None:
+        raise ValueError("groups must be given (one episode id per step): the intervals "
+                         "resample whole episodes")
+    n_bins = check_int(n_bins, "n_bins", 1)
+    n_boot = check_int(n_boot, "n_boot", 1)
+    seed = check_int(seed, "seed", 0)
+    level = check_open_unit(level, "level")
+    gid = _group_index(groups, p.size)
+    n_groups = int(gid.max()) + 1
+    edges = np.arange(n_bins + 1) / n_bins
+    idx = np.minimum(np.searchsorted(edges, p, side="right") - 1, n_bins - 1)
+    # per (group, bin): steps, events, summed predictions
+    cell = gid * n_bins + idx
+    size = n_groups * n_bins
+    sums = np.stack([np.bincount(cell, minlength=size),
+                     np.bincount(cell, weights=y, minlength=size),
+                     np.bincount(cell, weights=p, minlength=size)], axis=1)
+    sums = sums.reshape(n_groups, n_bins, 3).astype(np.float64)
+
+    def gaps(total):
+        count = total[..., 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, (total[..., 1] - total[..., 2]) / count, np.nan)
+
+    def observed(total):
+        count = total[..., 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, total[..., 1] / count, np.nan)
+
+    draws = _group_draws(n_groups, n_boot, seed).astype(np.float64)
+    boot = np.einsum("bg,gkc->bkc", draws, sums)
+    gap_lo, gap_hi = _percentile_interval(gaps(boot), level)
+    obs_lo, obs_hi = _percentile_interval(observed(boot), level)
+    return {"gap": gaps(sums.sum(axis=0)), "gap_lo": gap_lo, "gap_hi": gap_hi,
+            "obs_lo": obs_lo, "obs_hi": obs_hi,
+            "episodes": np.count_nonzero(sums[..., 0] > 0, axis=0)}
+
+
+def brier_ratio_ci(p, p_ref, y, groups, *, n_boot: int = 200, seed: int = 0,
+                   level: float = 0.95) -> tuple[float, float]:
+    """Episode-bootstrap interval of ``BS(p) / BS(p_ref)``, both forecasts scored on the
+    same resamples (those of :func:`bootstrap_ci` with this ``seed``), so the interval is
+    the paired one; NaN where a resample's reference Brier score is 0."""
+    p, y = _check_pairs(p, y)
+    ref = _check_probabilities(p_ref, "p_ref")
+    if ref.shape != p.shape:
+        raise ValueError(f"p_ref must have the same length as p ({p.size}); got {ref.size}")
+    if groups is None:
+        raise ValueError("groups must be given (one episode id per step): the interval "
+                         "resamples whole episodes")
+    n_boot = check_int(n_boot, "n_boot", 1)
+    seed = check_int(seed, "seed", 0)
+    level = check_open_unit(level, "level")
+    gid = _group_index(groups, p.size)
+    n_groups = int(gid.max()) + 1
+    sq = _group_sums(gid, n_groups, (p - y) ** 2, (ref - y) ** 2)
+    tot = _group_draws(n_groups, n_boot, seed).astype(np.float64) @ sq
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(tot[:, 1] > 0, tot[:, 0] / tot[:, 1], np.nan)
+    return _percentile_interval(ratio, level)
 
 
 def summarize_probabilities(p, y, groups=None, *, n_bins: int = 10, min_count: int = 200,
@@ -327,7 +435,9 @@ def summarize_probabilities(p, y, groups=None, *, n_bins: int = 10, min_count: i
     Returns ``n``, ``base_rate``, ``ece``, ``brier``, ``log_loss``, ``auroc``,
     ``max_bin_gap`` (with its ``min_count``) and the ``reliability`` table; with ``groups``
     also ``ece_ci``, ``brier_ci`` and ``auroc_ci`` (95 % episode bootstrap, ``n_boot``
-    resamples, ``seed``). ECE is biased upwards on small samples (every bin's noise adds to
+    resamples, ``seed``) and, in the table, each bin's episode intervals
+    (:func:`bin_gap_intervals`: ``gap_lo``, ``gap_hi``, ``obs_lo``, ``obs_hi``,
+    ``episodes``). ECE is biased upwards on small samples (every bin's noise adds to
     it) and more so on a resample, so its interval may sit mostly above the point estimate.
     """
     p, y = _check_pairs(p, y)
@@ -349,6 +459,8 @@ def summarize_probabilities(p, y, groups=None, *, n_bins: int = 10, min_count: i
 
         for key, fn in (("ece", ece), ("brier", brier_score), ("auroc", auroc)):
             out[f"{key}_ci"] = bootstrap_ci(fn, p, y, n_boot=n_boot, seed=seed, groups=groups)
+        intervals = bin_gap_intervals(p, y, groups, n_bins=n_bins, n_boot=n_boot, seed=seed)
+        table.update((k, v) for k, v in intervals.items() if k != "gap")
     return out
 
 
@@ -422,20 +534,37 @@ def gaussian_nll(x, mean, cov, cov_floor: float = 1e-6) -> np.ndarray:
     return 0.5 * quad + 0.5 * np.log(det) + math.log(2.0 * math.pi)
 
 
-def summarize_crossing(x, mean, cov, cov_floor: float = 1e-6) -> dict:
+def summarize_crossing(x, mean, cov, cov_floor: float = 1e-6, groups=None, *,
+                       n_boot: int = 200, seed: int = 0) -> dict:
     """Crossing-point metrics of one method.
 
     Returns ``n``, ``coverage_1sigma``, ``coverage_2sigma`` (with their Gaussian targets
-    ``expected_1sigma``, ``expected_2sigma``), ``median_d2`` and ``mean_nll``.
+    ``expected_1sigma``, ``expected_2sigma``), ``median_d2`` and ``mean_nll``; with
+    ``groups`` (one episode id per point) also ``coverage_1sigma_ci``,
+    ``coverage_2sigma_ci`` and ``mean_nll_ci``, 95 % episode-bootstrap intervals on the
+    resamples of :func:`bootstrap_ci` (``n_boot``, ``seed``).
     """
     d2 = mahalanobis_sq(x, mean, cov)
     cov_k = ellipse_coverage(d2, (1, 2))
-    return {
+    nll = gaussian_nll(x, mean, cov, cov_floor)
+    out = {
         "n": int(d2.size),
         "coverage_1sigma": cov_k[1],
         "coverage_2sigma": cov_k[2],
         "expected_1sigma": expected_gaussian_coverage(1.0),
         "expected_2sigma": expected_gaussian_coverage(2.0),
         "median_d2": float(np.median(d2)),
-        "mean_nll": float(np.mean(gaussian_nll(x, mean, cov, cov_floor))),
+        "mean_nll": float(np.mean(nll)),
     }
+    if groups is not None:
+        n_boot = check_int(n_boot, "n_boot", 1)
+        seed = check_int(seed, "seed", 0)
+        gid = _group_index(groups, d2.size)
+        n_groups = int(gid.max()) + 1
+        # every metric here is a mean over points: per resample, drawn sums / drawn counts
+        sums = _group_sums(gid, n_groups, np.ones_like(d2), (d2 <= 1.0).astype(float),
+                           (d2 <= 4.0).astype(float), nll)
+        tot = _group_draws(n_groups, n_boot, seed).astype(np.float64) @ sums
+        for j, key in enumerate(("coverage_1sigma", "coverage_2sigma", "mean_nll"), 1):
+            out[f"{key}_ci"] = list(_percentile_interval(tot[:, j] / tot[:, 0], 0.95))
+    return out

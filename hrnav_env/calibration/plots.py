@@ -21,6 +21,8 @@ from hrnav_env.paper.figures import DPI, FIGSIZE_IN
 
 _TABLE_KEYS = ("edges", "count", "mean_predicted", "observed_rate", "lo", "hi")
 _COVERAGE_KEYS = ("coverage_1sigma", "coverage_2sigma")
+#: Episode-bootstrap bounds of the observed rate (metrics.bin_gap_intervals), optional.
+_EPISODE_KEYS = ("obs_lo", "obs_hi")
 
 
 def _check_path(path) -> pathlib.Path:
@@ -65,6 +67,9 @@ def _check_curves(curves) -> dict[str, dict]:
             raise ValueError(f"curves[{label!r}] must be a reliability_table(...) dict with "
                              f"keys {list(_TABLE_KEYS)}")
         t = {k: np.asarray(table[k], dtype=np.float64) for k in _TABLE_KEYS}
+        if all(k in table for k in _EPISODE_KEYS):
+            # the episode-bootstrap interval of the observed rate, where the study has it
+            t.update((k, np.asarray(table[k], dtype=np.float64)) for k in _EPISODE_KEYS)
         n_bins = t["edges"].size - 1
         if n_bins < 1 or any(t[k].shape != (n_bins,) for k in _TABLE_KEYS[1:]):
             raise ValueError(f"curves[{label!r}]: every per-bin array must have "
@@ -78,8 +83,10 @@ def reliability_diagram(curves, path, title: str | None = None) -> pathlib.Path:
 
     ``curves``: dict label -> :func:`~hrnav_env.calibration.metrics.reliability_table`.
     Upper panel: observed event rate against mean predicted probability per non-empty bin,
-    with its Wilson 95 % interval, and the diagonal of perfect calibration. Lower panel: the
-    number of steps per bin (log scale). Returns ``path``.
+    with its 95 % interval, and the diagonal of perfect calibration. The interval is the
+    episode bootstrap's where the tables carry it (``obs_lo``, ``obs_hi``: steps of one
+    episode are correlated) and the Wilson interval otherwise; the title says which. Lower
+    panel: the number of steps per bin (log scale). Returns ``path``.
     """
     tables = _check_curves(curves)
     out = _check_path(path)
@@ -88,10 +95,12 @@ def reliability_diagram(curves, path, title: str | None = None) -> pathlib.Path:
     top.plot([0.0, 1.0], [0.0, 1.0], color="0.5", linestyle="--", linewidth=1.0,
              label="perfect calibration")
     n_curves = len(tables)
+    episodes = all("obs_lo" in t for t in tables.values())
     for i, (label, t) in enumerate(tables.items()):
         has = t["count"] > 0
         x, obs = t["mean_predicted"][has], t["observed_rate"][has]
-        yerr = np.vstack((obs - t["lo"][has], t["hi"][has] - obs))
+        lo, hi = (t["obs_lo"], t["obs_hi"]) if episodes else (t["lo"], t["hi"])
+        yerr = np.maximum(np.vstack((obs - lo[has], hi[has] - obs)), 0.0)
         line = top.errorbar(x, obs, yerr=yerr, marker="o", markersize=4, capsize=2,
                             linewidth=1.2, label=label)
         # side-by-side bars inside each bin, one slot per method
@@ -103,7 +112,9 @@ def reliability_diagram(curves, path, title: str | None = None) -> pathlib.Path:
     top.set_xlim(0.0, 1.0)
     top.set_ylim(0.0, 1.0)
     top.set_ylabel("observed event rate")
-    top.set_title(title or "Reliability (95 % Wilson intervals)")
+    kind = "episode-bootstrap" if episodes else "Wilson"
+    top.set_title(f"{title} (95 % {kind} intervals)" if title
+                  else f"Reliability (95 % {kind} intervals)")
     top.legend(loc="upper left", fontsize=9)
     top.grid(True, alpha=0.3)
     bottom.set_yscale("log")

@@ -15,6 +15,12 @@ held-out seeds :data:`~hrnav_env.calibration.study.TEST_SEED_START` + i:
   whole episode), two methods: the cost of a robot that stops, which the moving policies of
   the primary set never do.
 
+Every target is reported with its 95 % episode-bootstrap interval (the Brier ratio's paired:
+both forecasts on the same resampled episodes), and each full reliability bin with its
+interval of observed − predicted, judged against the gap tolerance (:func:`bin_verdicts`).
+``--seed-set K`` moves the held-out seeds to another disjoint set inside the held-out range,
+to see the spread between equally valid sets directly.
+
 ``--fit`` first fits the risk model's one free parameter, ``risk.robot_heading_rate``, on
 the separate fit seeds (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) by the
 crossing points' mean Gaussian NLL, and reports the table; the default in
@@ -40,7 +46,7 @@ from ..cli import check_output_dir, int_at_least, jsonable
 from ..envs.config import HRCrossingConfig
 from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk, sampled_risk
-from .metrics import summarize_crossing, summarize_probabilities
+from .metrics import brier_ratio_ci, summarize_crossing, summarize_probabilities
 from .study import (
     FIT_SEED_START,
     POLICIES,
@@ -104,6 +110,11 @@ TRACKER_SPEED_NOISES = (0.02, 0.03, 0.04, 0.05, 0.1)
 #: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
 #: baseline) scores a finite value; small against every method's own std (> 0.05 m).
 NLL_FLOOR = 0.01
+
+#: Seeds between the starts of two held-out sets (``--seed-set``), and the last set index
+#: (all sets stay inside the held-out range TEST_SEED_START .. + 1,000,000).
+SEED_SET_STRIDE = 10_000
+MAX_SEED_SET = 99
 
 #: The issue's targets on the primary set (sigma points, the env's default method).
 TARGETS = {
@@ -219,22 +230,25 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
         f"on {cfg.workers} worker(s)")
     rolls = dict(zip(keys, _run(jobs, cfg.workers), strict=True))
     res = {"config": asdict(cfg), "primary": {}, "noise": {}, "scenario": {}, "stopping": {}}
+    forecasts = {}  # name -> (pooled rollouts, its per-step risk), for the paired ratios
     for method in (*cfg.methods, *VARIANTS):
         pooled = _pool([rolls[("primary", method, pol)] for pol in PRIMARY_POLICIES])
+        forecasts[method] = (pooled, pooled["cost"])
         res["primary"][method] = score(pooled)
         res["primary"][method]["by_policy"] = {
             pol: score(rolls[("primary", method, pol)], crossing=False)["probability"]
             for pol in PRIMARY_POLICIES}
         if method == "sigma_point":
-            res["primary"]["mean_only"] = score(pooled, mean_only_risk(pooled, risk.sigma_floor))
+            forecasts["mean_only"] = (pooled, mean_only_risk(pooled, risk.sigma_floor))
+            res["primary"]["mean_only"] = score(pooled, forecasts["mean_only"][1])
             res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
                 pooled, constant_velocity_risk(pooled, d, risk.horizon), crossing=False)
             res["primary"]["sampled"] = score(
                 pooled, sampled_risk(pooled, d, risk.horizon, accel, *walk), crossing=False)
         if method == GOAL:
-            res["primary"][GOAL_MEAN_ONLY] = score(pooled,
-                                                   mean_only_risk(pooled, risk.sigma_floor))
+            forecasts[GOAL_MEAN_ONLY] = (pooled, mean_only_risk(pooled, risk.sigma_floor))
+            res["primary"][GOAL_MEAN_ONLY] = score(pooled, forecasts[GOAL_MEAN_ONLY][1])
             res["primary"][GOAL_MEAN_ONLY]["crossing"] = crossing_score(pooled, zero_cov=True)
     for (part, method, key), r in rolls.items():
         if part in ("noise", "scenario", "stopping"):
@@ -243,9 +257,34 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
         if ("primary", method, "go_to_goal") in rolls:
             res["noise"].setdefault(str(PRIMARY.heading_std), {})[method] = score(
                 rolls[("primary", method, "go_to_goal")])
-    res["targets"] = check_targets(res["primary"])
+    res["brier_ratios"] = brier_ratios(forecasts)
+    res["targets"] = check_targets(res["primary"], res["brier_ratios"])
     res["runtime_s"] = time.perf_counter() - t0
     return res
+
+
+def brier_ratios(forecasts: dict) -> dict:
+    """Each :data:`RATIO_BASE` pair's Brier ratio with its paired 95 % episode-bootstrap
+    interval (:func:`~hrnav_env.calibration.metrics.brier_ratio_ci`).
+
+    ``forecasts``: name -> (pooled rollouts, per-step risk). A pair is scored only where
+    both come from the same steps (the policies are non-reactive, so every variant of one
+    seed replays the same episode; checked, not assumed).
+    """
+    out = {}
+    for name, base in RATIO_BASE.items():
+        if name not in forecasts or base not in forecasts:
+            continue
+        (r, p), (rb, pb) = forecasts[name], forecasts[base]
+        if not all(np.array_equal(r[k], rb[k]) for k in ("episode", "step", "known", "event")):
+            raise RuntimeError(f"{name} and {base} were not scored on the same steps")
+        known = r["known"]
+        e = r["event"][known].astype(float)
+        brier, brier_base = (float(np.mean((q[known] - e) ** 2)) for q in (p, pb))
+        ci = brier_ratio_ci(p[known], pb[known], e, r["episode"][known])
+        out[name] = dict(base=base, brier=brier, brier_base=brier_base,
+                         ratio=brier / brier_base, ci=list(ci))
+    return out
 
 
 def crossing_score(r, zero_cov: bool = False) -> dict | None:
@@ -260,26 +299,59 @@ def crossing_score(r, zero_cov: bool = False) -> dict | None:
                     np.stack([r["pxy"][h], r["pyy"][h]], -1)], axis=-2)
     if zero_cov:
         cov = np.zeros_like(cov)
-    return summarize_crossing(x, mean, cov, NLL_FLOOR)
+    return summarize_crossing(x, mean, cov, NLL_FLOOR, groups=r["episode"][h])
 
 
-def check_targets(primary: dict) -> list[dict]:
-    """The issue's targets on the primary set, each with the measured value and a verdict."""
+def bin_verdicts(prob: dict, tolerance: float) -> dict:
+    """Which full bins (``count >= min_count``) of a probability summary miss a gap
+    tolerance beyond sampling doubt: ``beyond`` (the bin's 95 % episode interval of
+    ``obs - pred`` lies wholly outside ``[-tolerance, tolerance]``), ``within`` (wholly
+    inside) and ``undecided``, as lists of bin indices, and ``biased`` (the interval
+    excludes 0: a gap of either size that sampling does not explain); ``worst`` is the
+    index of the largest ``|gap|``. Needs the summary's episode intervals (``groups`` given)."""
+    t = prob["reliability"]
+    count = np.asarray(t["count"])
+    full = np.flatnonzero(count >= prob["min_count"])
+    lo, hi = np.asarray(t["gap_lo"]), np.asarray(t["gap_hi"])
+    gap = np.asarray(t["observed_rate"]) - np.asarray(t["mean_predicted"])
+    beyond = [int(b) for b in full if lo[b] > tolerance or hi[b] < -tolerance]
+    within = [int(b) for b in full if -tolerance <= lo[b] and hi[b] <= tolerance]
+    undecided = [int(b) for b in full if b not in beyond and b not in within]
+    biased = [int(b) for b in full if lo[b] > 0.0 or hi[b] < 0.0]
+    worst = int(full[np.argmax(np.abs(gap[full]))]) if full.size else -1
+    return dict(beyond=beyond, within=within, undecided=undecided, biased=biased, worst=worst,
+                worst_ci=[float(lo[worst]), float(hi[worst])] if worst >= 0 else None)
+
+
+def check_targets(primary: dict, ratios: dict | None = None) -> list[dict]:
+    """The issue's targets on the primary set, each with the measured value, a verdict and,
+    where the study has one, the 95 % episode-bootstrap interval (``ci``; for the bin gap
+    the interval of the worst bin and the :func:`bin_verdicts`)."""
     sp = primary.get("sigma_point")
     if sp is None:
         return []
     pr = sp["probability"]
-    ratio = pr["brier"] / primary["mean_only"]["probability"]["brier"]
+    if ratios and "sigma_point" in ratios:
+        ratio, ratio_ci = ratios["sigma_point"]["ratio"], ratios["sigma_point"]["ci"]
+    else:
+        ratio, ratio_ci = pr["brier"] / primary["mean_only"]["probability"]["brier"], None
     cov2 = sp["crossing"]["coverage_2sigma"] if sp["crossing"] else math.nan
     lo, hi = TARGETS["coverage_2sigma"]
+    gap = dict(name="|observed - predicted| <= 0.08 in every bin with >= 200 steps",
+               value=pr["max_bin_gap"], met=pr["max_bin_gap"] <= TARGETS["max_bin_gap"])
+    if "gap_lo" in pr["reliability"]:
+        gap["bins"] = bin_verdicts(pr, TARGETS["max_bin_gap"])
+        gap["ci"] = gap["bins"]["worst_ci"]
     return [
-        dict(name="ECE <= 0.03", value=pr["ece"], met=pr["ece"] <= TARGETS["ece"]),
-        dict(name="|observed - predicted| <= 0.08 in every bin with >= 200 steps",
-             value=pr["max_bin_gap"], met=pr["max_bin_gap"] <= TARGETS["max_bin_gap"]),
-        dict(name="AUROC >= 0.92", value=pr["auroc"], met=pr["auroc"] >= TARGETS["auroc"]),
+        dict(name="ECE <= 0.03", value=pr["ece"], met=pr["ece"] <= TARGETS["ece"],
+             ci=pr.get("ece_ci")),
+        gap,
+        dict(name="AUROC >= 0.92", value=pr["auroc"], met=pr["auroc"] >= TARGETS["auroc"],
+             ci=pr.get("auroc_ci")),
         dict(name="Brier <= 0.85 x mean-only Brier", value=ratio,
-             met=ratio <= TARGETS["brier_ratio"]),
-        dict(name="2-sigma coverage 86.5 % +- 4 %", value=cov2, met=lo <= cov2 <= hi),
+             met=ratio <= TARGETS["brier_ratio"], ci=ratio_ci),
+        dict(name="2-sigma coverage 86.5 % +- 4 %", value=cov2, met=lo <= cov2 <= hi,
+             ci=sp["crossing"].get("coverage_2sigma_ci") if sp["crossing"] else None),
     ]
 
 
@@ -387,24 +459,43 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
         "## Targets (default scenario, heading noise 0.1 rad, all policies pooled, "
         "sigma points)",
         "",
-        "| target | measured | met |", "|---|---|---|",
+        "| target | measured | 95 % interval (episode bootstrap) | met |",
+        "|---|---|---|---|",
     ]
     for t in res["targets"]:
-        lines.append(f"| {t['name']} | {_f(t['value'])} | {'yes' if t['met'] else 'NO'} |")
+        ci = t.get("ci")
+        ci_text = f"[{_f(ci[0])}, {_f(ci[1])}]" if ci else "—"
+        if t.get("bins"):
+            ci_text += " (worst bin, signed)"
+        name = t["name"].replace("|", "\\|")  # the gap's |...| would split the cell
+        lines.append(f"| {name} | {_f(t['value'])} | {ci_text} | "
+                     f"{'yes' if t['met'] else 'NO'} |")
+    bins = next((t["bins"] for t in res["targets"] if t.get("bins")), None)
+    if bins:
+        def names(idx):
+            return ", ".join(f"[{b / 10:.1f}, {(b + 1) / 10:.1f})" for b in idx) or "none"
+        lines += ["", f"Bin gaps against the 0.08 tolerance, each full bin's 95 % episode "
+                  f"interval of observed − predicted: beyond it in {len(bins['beyond'])} "
+                  f"bin(s) ({names(bins['beyond'])}), within it in {len(bins['within'])} "
+                  f"({names(bins['within'])}), undecided in {len(bins['undecided'])} "
+                  f"({names(bins['undecided'])}). The interval excludes 0 (a bias "
+                  f"beyond sampling error) in {len(bins['biased'])} bin(s) "
+                  f"({names(bins['biased'])}). A bin's steps come from a few hundred "
+                  "episodes, so its gap carries a sampling error of several hundredths; "
+                  "Wilson intervals, which treat steps as independent, understate it."]
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
         m for m in (STATIC, "mean_only", "constant_velocity", "sampled", GOAL, NODES,
                     GOAL_NODES, GOAL_MEAN_ONLY) if m in res["primary"]]
     for name in order:
         lines.append(_prob_row(LABELS.get(name, name), res["primary"][name]))
-    prim = res["primary"]
-    brier = {k: v["probability"]["brier"] for k, v in prim.items()}
-    ratios = [f"{LABELS.get(k, k)} {_f(brier[k], 4)}, {_f(brier[k] / brier[base], 3)}"
-              for k, base in RATIO_BASE.items() if k in brier and base in brier]
+    ratios = [f"{LABELS.get(k, k)} {_f(v['brier'], 4)}, {_f(v['ratio'], 3)} "
+              f"[{_f(v['ci'][0], 3)}, {_f(v['ci'][1], 3)}]"
+              for k, v in res.get("brier_ratios", {}).items()]
     if len(ratios) > 1:
         lines += ["", "Brier score and ratio to its own mean-only baseline (the goal-direction "
-                  "mean for the goal variants; the options are off by default): "
-                  + "; ".join(ratios) + "."]
+                  "mean for the goal variants; the options are off by default), with the "
+                  "ratio's paired 95 % episode-bootstrap interval: " + "; ".join(ratios) + "."]
     lines += ["", "By policy (sigma points): " + "; ".join(
         f"`{pol}` ECE {_f(p['ece'])}, max gap {_f(p['max_bin_gap'])}, AUROC {_f(p['auroc'])}"
         for pol, p in res["primary"]["sigma_point"]["by_policy"].items()) + ".", ""]
@@ -496,12 +587,24 @@ def main(argv: list[str] | None = None) -> int:
                              "part)")
     parser.add_argument("--fit", action="store_true",
                         help="also fit risk.robot_heading_rate on the fit seeds first")
+    parser.add_argument("--seed-set", type=int_at_least(0), default=0,
+                        help=f"held-out seed set K: seeds {TEST_SEED_START:,} + "
+                             f"K x {SEED_SET_STRIDE:,} + i (default 0; K <= "
+                             f"{MAX_SEED_SET}; needs --episodes <= {SEED_SET_STRIDE:,} so "
+                             "that the sets stay disjoint), to see how the figures vary "
+                             "between equally valid held-out sets")
     parser.add_argument("--json", action="store_true", help="also write report.json")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     args = parser.parse_args(argv)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     try:
+        if args.seed_set > MAX_SEED_SET:
+            raise ValueError(f"--seed-set must be in [0, {MAX_SEED_SET}]; got {args.seed_set}")
+        if args.seed_set and args.episodes > SEED_SET_STRIDE:
+            raise ValueError(f"--seed-set needs --episodes <= {SEED_SET_STRIDE} (the sets "
+                             f"are {SEED_SET_STRIDE} seeds apart); got {args.episodes}")
         cfg = StudyConfig(episodes=args.episodes, methods=methods, workers=args.workers,
+                          seed_start=TEST_SEED_START + args.seed_set * SEED_SET_STRIDE,
                           noise_levels=() if args.quick else NOISE_LEVELS,
                           scenarios=() if args.quick else OTHER_SCENARIOS,
                           stopping=() if args.quick else STOPPING_POLICIES)
