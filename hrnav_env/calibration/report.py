@@ -64,6 +64,9 @@ METHODS = {
     "fuzzy_linearization": ("fuzzy_linearization", {}),
     "fuzzy_sigma_point": ("fuzzy_sigma_point", {}),
     "monte_carlo": ("monte_carlo", {"n_samples": 2000}),
+    # the same draws' plain sample mean and covariance: the crossing's true first two
+    # moments (the row above fits the bulk by median and MAD, as the paper's "measured")
+    "monte_carlo_plain": ("monte_carlo", {"n_samples": 2000, "robust": False}),
 }
 #: The static ablation: the paper's covariance from the present uncertainty only.
 STATIC = "sigma_point_static"
