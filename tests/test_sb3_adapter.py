@@ -32,6 +32,56 @@ def test_infos_carry_terminal_observation_truncation_cost_and_success():
     assert ended >= 4
 
 
+def test_infos_hold_each_envs_entry_of_the_vector_info_exactly():
+    # the adapter's dicts against the definition: entry i of every copied array (nested
+    # dicts entry by entry), as a Python scalar, and the ending step's for an ended env
+    import gymnasium as gym
+
+    from hrnav_env.envs.sb3 import INFO_KEYS
+    from hrnav_env.safety import VectorCostPenaltyReward
+
+    for wrap in (False, True):
+        venv = gym.make_vec("HRCrossing-v0", num_envs=5, vectorization_mode="vector_entry_point",
+                            max_episode_steps=25)
+        if wrap:
+            venv = VectorCostPenaltyReward(venv, 0.5)  # adds the optional task_reward
+        env = sb3_vec_env(venv)
+        env.seed(5)
+        env.reset()
+        rng = np.random.default_rng(0)
+        seen_final = 0
+        for _ in range(40):
+            actions = rng.uniform(-1, 1, (5, 2)).astype(np.float32)
+            # the same step taken by a twin vector env gives the raw info to compare with
+            env.step_async(actions)
+            captured = {}
+            step = env.venv.step
+
+            def spy(a, _step=step, _captured=captured):
+                out = _step(a)
+                _captured["info"] = out[4]
+                return out
+
+            env.venv.step = spy
+            _, _, done, infos = env.step_wait()
+            env.venv.step = step
+            info = captured["info"]
+            keys = INFO_KEYS + (("task_reward",) if wrap else ())
+            for i, row in enumerate(infos):
+                src = info["final_info"] if done[i] else info
+                seen_final += bool(done[i])
+                assert set(keys) <= set(row)
+                for key in keys:
+                    value = src[key]
+                    if isinstance(value, dict):
+                        want = {k: v[i].item() for k, v in value.items()
+                                if not k.startswith("_")}
+                    else:
+                        want = value[i].item()
+                    assert row[key] == want and type(row[key]) is type(want)
+        assert seen_final >= 5
+
+
 def test_same_seed_same_observations():
     a, b = sb3_vec_env(num_envs=2), sb3_vec_env(num_envs=2)
     a.seed(11)

@@ -35,15 +35,28 @@ INFO_KEYS = ("cost", "costs", "is_success", "collision", "separation", "min_sepa
 OPTIONAL_INFO_KEYS = ("task_reward",)
 
 
-def _row(info: dict, i: int) -> dict:
-    out = {}
-    for key in INFO_KEYS + tuple(k for k in OPTIONAL_INFO_KEYS if k in info):
+def _rows(info: dict, envs) -> list[dict]:
+    """The per-env dicts of a vector info dict for the env indices ``envs`` (a slice or an
+    index array): each env's entry of every copied key, as Python scalars (nested dicts
+    entry by entry).
+
+    Each array is converted once (``tolist``) and the dicts are zipped from the lists: the
+    same values as ``value[i].item()`` per entry, without a numpy call per env and key
+    (which cost about 4 us per env-step at 256 envs, a quarter of the env's own step).
+    """
+    keys = INFO_KEYS + tuple(k for k in OPTIONAL_INFO_KEYS if k in info)
+    rows = [{} for _ in range(len(info["cost"][envs]))]
+    for key in keys:
         value = info[key]
         if isinstance(value, dict):
-            out[key] = {k: v[i].item() for k, v in value.items() if not k.startswith("_")}
+            sub = [k for k in value if not k.startswith("_")]
+            columns = zip(*(value[k][envs].tolist() for k in sub), strict=True)
+            for row, values in zip(rows, columns, strict=True):
+                row[key] = dict(zip(sub, values, strict=True))
         else:
-            out[key] = value[i].item()
-    return out
+            for row, v in zip(rows, value[envs].tolist(), strict=True):
+                row[key] = v
+    return rows
 
 
 @lru_cache(maxsize=1)
@@ -66,7 +79,7 @@ def _adapter_class():
             obs, info = self.venv.reset(seed=seed, options=options)
             self._reset_seeds()
             self._reset_options()
-            self.reset_infos = [_row(info, i) for i in range(self.num_envs)]
+            self.reset_infos = _rows(info, slice(None))
             return obs
 
         def step_async(self, actions: np.ndarray) -> None:
@@ -74,12 +87,11 @@ def _adapter_class():
 
         def step_wait(self):
             obs, rew, term, trunc, info = self.venv.step(self._actions)
-            infos = [_row(info, i) for i in range(self.num_envs)]
+            infos = _rows(info, slice(None))
             done = term | trunc
             if done.any():
-                final = info["final_info"]
-                for i in np.flatnonzero(done).tolist():
-                    d = _row(final, i)
+                ended = np.flatnonzero(done)
+                for i, d in zip(ended.tolist(), _rows(info["final_info"], ended), strict=True):
                     d["terminal_observation"] = info["final_obs"][i]
                     d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                     infos[i] = d
