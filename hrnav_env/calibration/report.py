@@ -475,9 +475,12 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
                      f"{'yes' if t['met'] else 'NO'} |")
     bins = next((t["bins"] for t in res["targets"] if t.get("bins")), None)
     if bins:
+        edges = res["primary"]["sigma_point"]["probability"]["reliability"]["edges"]
+
         def names(idx):
-            return ", ".join(f"[{b / 10:.1f}, {(b + 1) / 10:.1f})" for b in idx) or "none"
-        lines += ["", f"Bin gaps against the 0.08 tolerance, each full bin's 95 % episode "
+            return ", ".join(f"[{edges[b]:.1f}, {edges[b + 1]:.1f})" for b in idx) or "none"
+        lines += ["", f"Bin gaps against the {TARGETS['max_bin_gap']:g} tolerance, each full "
+                  "bin's 95 % episode "
                   f"interval of observed − predicted: beyond it in {len(bins['beyond'])} "
                   f"bin(s) ({names(bins['beyond'])}), within it in {len(bins['within'])} "
                   f"({names(bins['within'])}), undecided in {len(bins['undecided'])} "
