@@ -366,7 +366,7 @@ class HRCrossingVectorEnv(VectorEnv):
         from those envs' streams only."""
         w, cfg, k = self.world, self.config, self.n_peds
         pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
-        est_r = np.repeat(w.robot_estimate(env_ids=ids), k, axis=0)
+        est_r = _per_ped(w.robot_estimate(env_ids=ids), k)
         if self._tracker is not None:
             hp, ph = self._tracker.heading_position_cov()
             hp, ph = hp[pick], ph[pick]
@@ -383,7 +383,7 @@ class HRCrossingVectorEnv(VectorEnv):
         if back.any():
             vh = np.abs(vh)
             phh[back] = np.where(phh[back] <= 0.0, phh[back] + math.pi, phh[back] - math.pi)
-        vr = np.abs(np.repeat(w.robots.v, k))[pick]
+        vr = np.abs(_per_ped(w.robots.v, k))[pick]
         rk = cfg.risk
         vh_f = np.where(vh > rk.v_min, vh, rk.v_min)
         goal_var = None
@@ -420,7 +420,7 @@ class HRCrossingVectorEnv(VectorEnv):
         # one robot per env: its path's end once per env, shared by the env's K rows
         R = w.robots
         env_rows = slice(None) if ids is None else ids
-        s["path_end"][pick] = np.repeat(robot_path_end_batch(
+        s["path_end"][pick] = _per_ped(robot_path_end_batch(
             phr[::k], xr[::k], yr[::k], R.goal_x[env_rows], R.goal_y[env_rows],
             cfg.robot.goal_tolerance), k)
         self._ped_cov[pick] = ph
@@ -435,7 +435,7 @@ class HRCrossingVectorEnv(VectorEnv):
             for name, value in (("psi", psi), ("xc", xc_j), ("yc", yc_j), ("pxx", pxx_j),
                                 ("pxy", pxy_j), ("pyy", pyy_j)):
                 self._nodes[name][pick] = np.reshape(value, (rows, j))
-        v_cmd = np.repeat(self._v_cmd, k)[pick]
+        v_cmd = _per_ped(self._v_cmd, k)[pick]  # read only (the risk kernels copy)
         c = self._risk_terms(v_cmd, pick)
         s["risk"][pick] = c.risk
         t_r = robot_arrival_batch(s_r, vr, v_cmd, cfg.robot.max_wheel_accel, rk.v_min)[0]
@@ -512,7 +512,7 @@ class HRCrossingVectorEnv(VectorEnv):
                              f"one per {'env' if ids is None else 'entry of env_ids'}); got "
                              f"{show(v_robot)} ({what})")
         pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
-        risk = self._risk_terms(np.repeat(np.abs(v), k), pick).risk
+        risk = self._risk_terms(_per_ped(np.abs(v), k), pick).risk
         return self._combined_risk(risk.reshape(size, k))
 
     @staticmethod
@@ -615,6 +615,13 @@ class HRCrossingVectorEnv(VectorEnv):
             "min_separation": self._min_sep.copy(),
         }
         return masked_info(info, mask)
+
+
+def _per_ped(a: np.ndarray, k: int) -> np.ndarray:
+    """Each env's row of ``a`` repeated for its ``k`` pedestrians (``np.repeat`` along
+    axis 0). For ``k = 1`` the rows already are the pedestrians' and ``a`` itself comes
+    back (no copy: the callers read it or pass it to kernels that do not write)."""
+    return a if k == 1 else np.repeat(a, k, axis=0)
 
 
 def _unmasked(info: dict) -> dict:

@@ -220,10 +220,29 @@ def heading_quadrature(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
 # tests/test_risk_batch.py ties each to its scalar function above.
 
 
+def float64_broadcast(*arrays) -> tuple[np.ndarray, ...]:
+    """The arguments as float64 arrays of their broadcast shape: what
+    ``np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))`` returns,
+    the input normalisation of these kernels and of :mod:`hrnav_env.safety.risk`'s.
+
+    Arguments that already are float64 ndarrays of one shape (what the vector env passes,
+    about fifteen calls a step) come back as given, as ``broadcast_arrays`` returns them,
+    without its shape computation (about 5 us a call with 15 arguments).
+    """
+    first = arrays[0]
+    if type(first) is np.ndarray and first.dtype == np.float64:
+        shape = first.shape
+        for a in arrays:
+            if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+                break
+        else:
+            return arrays
+    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+
+
 def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     """:func:`ou_chord_variance` elementwise (``t``, ``sigma``, ``tau`` broadcast)."""
-    t, sigma, tau = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                          for a in (t, sigma, tau)))
+    t, sigma, tau = float64_broadcast(t, sigma, tau)
     x = t / tau
     series = _series(_SERIES, x)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -249,8 +268,7 @@ def goal_chord_heading_batch(t, heading, goal_heading, tau) -> np.ndarray:
 
 def goal_chord_variance_batch(t, goal_var, sigma, tau) -> np.ndarray:
     """:func:`goal_chord_variance` elementwise."""
-    t, goal_var = np.broadcast_arrays(np.asarray(t, dtype=np.float64),
-                                      np.asarray(goal_var, dtype=np.float64))
+    t, goal_var = float64_broadcast(t, goal_var)
     x = np.maximum(t / tau, 0.0)
     series = _series(_COND, x)
     h = _reversion_batch(x)
@@ -264,8 +282,7 @@ def goal_chord_variance_batch(t, goal_var, sigma, tau) -> np.ndarray:
 def grown_heading_variances_batch(t, robot_heading_var, human_heading_var, walk_sigma,
                                   walk_tau, robot_heading_rate, goal_var=None):
     """:func:`grown_heading_variances` elementwise: ``(phi_R, phi_H)`` variance arrays."""
-    t, rv, hv = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                      for a in (t, robot_heading_var, human_heading_var)))
+    t, rv, hv = float64_broadcast(t, robot_heading_var, human_heading_var)
     ahead = t > 0.0
     grown_r = np.where(ahead, rv + robot_heading_rate * t, rv)
     grow = (ou_chord_variance_batch(t, walk_sigma, walk_tau) if goal_var is None

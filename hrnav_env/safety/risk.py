@@ -65,6 +65,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validate import check_flag, check_integer, check_real
+from ..perception.arrival import float64_broadcast as _f64
 from ..perception.arrival import grown_heading_variances, grown_heading_variances_batch
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
@@ -519,10 +520,6 @@ def _erf(x: np.ndarray) -> np.ndarray:
     paths on the same numbers (scipy is only a development dependency). Mapped straight
     into a float64 array: about twice np.frompyfunc's speed, which builds objects."""
     return np.fromiter(map(math.erf, x.ravel().tolist()), np.float64, x.size).reshape(x.shape)
-
-
-def _f64(*arrays):
-    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
 
 
 def robot_arrival_batch(s, v0, v_cmd, accel: float, v_min: float):
