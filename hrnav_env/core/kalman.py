@@ -67,7 +67,6 @@ Conventions: float64, leading axes are a batch (a single problem has none), bad 
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
@@ -536,6 +535,7 @@ class AgentTracker:
         self._x: list[float] | None = None  # fast path state
         self._P: list[list[float]] | None = None
         self._filter: SigmaPointKalmanFilter | None = None  # numpy path
+        self._default_p0: tuple | None = None  # (key, checked P0) of _start_state
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -547,6 +547,25 @@ class AgentTracker:
         position_std_meas^2, speed_std0^2)`` (the measurement's own uncertainty and an
         uninformed speed).
         """
+        mean, P0, shape = self._start_state(z0, v0, P0)
+        self._scalar = shape == () and self.fast
+        self._batch_fast = len(shape) == 1 and self.fast
+        if self._scalar:
+            self._x = mean.tolist()
+            self._P = P0.tolist()
+            self._filter = None
+        else:
+            self._filter = SigmaPointKalmanFilter(mean, P0, angles=(0,), alpha=self.alpha,
+                                                  beta=self.beta, kappa=self.kappa)
+            self._x = self._P = None
+
+    reset = initialize
+
+    def _start_state(self, z0, v0, P0):
+        """:meth:`initialize`'s checked start: ``(mean (..., 4), P0 (..., 4, 4), batch
+        shape)``, fresh arrays. The default ``P0`` is checked once per value of the noise
+        parameters and kept (its check, a semi-definite Cholesky, cost about half of a
+        one-row :meth:`reinitialize`)."""
         z0 = as_vector(z0, "z0", 3)
         v0 = np.asarray(v0, dtype=np.float64)
         if not np.all(np.isfinite(v0)):
@@ -562,23 +581,18 @@ class AgentTracker:
         mean[..., 3] = v0
         mean[..., 0] = wrap_angle(mean[..., 0])
         if P0 is None:
-            P0 = np.diag([*self._r, self.speed_std0**2])
-        P0, _ = as_covariance(P0, "P0", 4, shape)
+            # keyed on the parameters it is made of (speed_std0 is a public attribute)
+            key = (*self._r, self.speed_std0)
+            if self._default_p0 is None or self._default_p0[0] != key:
+                self._default_p0 = (key, as_covariance(
+                    np.diag([*self._r, self.speed_std0**2]), "P0", 4)[0])
+            P0 = self._default_p0[1]
+        else:
+            P0, _ = as_covariance(P0, "P0", 4, shape)
         shape = np.broadcast_shapes(shape, P0.shape[:-2])
         mean = np.broadcast_to(mean, (*shape, 4)).copy()
         P0 = np.broadcast_to(P0, (*shape, 4, 4)).copy()
-        self._scalar = shape == () and self.fast
-        self._batch_fast = len(shape) == 1 and self.fast
-        if self._scalar:
-            self._x = mean.tolist()
-            self._P = P0.tolist()
-            self._filter = None
-        else:
-            self._filter = SigmaPointKalmanFilter(mean, P0, angles=(0,), alpha=self.alpha,
-                                                  beta=self.beta, kappa=self.kappa)
-            self._x = self._P = None
-
-    reset = initialize
+        return mean, P0, shape
 
     def reinitialize(self, rows, z0, v0=0.0, P0=None) -> None:
         """Restart the agents ``rows`` of a batch of M, leaving the others untouched.
@@ -617,13 +631,14 @@ class AgentTracker:
                              f"shape {np.shape(P0)}")
         if k == 0:
             return
-        # the rows' start state comes from initialize itself (on a shallow copy, which
-        # only rebinds its own attributes), so the two can never disagree
-        fresh = copy.copy(self)
-        fresh.initialize(np.broadcast_to(z0, (k, 3)), v0=v0, P0=P0)
+        # the rows' start state is initialize's (_start_state), stored as the filter
+        # stores it: SigmaPointKalmanFilter wraps the heading column once more, and its
+        # symmetrisation 0.5 (P + P^T) returns the already symmetric P0 bit for bit
+        mean, P0, _ = self._start_state(np.broadcast_to(z0, (k, 3)), v0, P0)
+        f = self._filter
         idx = idx.astype(np.int64)
-        self._filter._mean[idx] = fresh._filter._mean
-        self._filter._cov[idx] = fresh._filter._cov
+        f._mean[idx] = _wrap_columns(mean, f.angles)
+        f._cov[idx] = P0
 
     def _require(self):
         if self._x is None and self._filter is None:
