@@ -559,15 +559,17 @@ class HRCrossingVectorEnv(VectorEnv):
         first = slice(0, None, k)
         c, sn, cols = self._robot_block()
         cols += self._pedestrian_block(c, sn, self.world.robots.v, first)
-        obs = np.stack(cols, axis=-1)
+        # the columns written into one float64 array (no stack, no concatenate)
+        obs = np.empty((self.num_envs, len(self.observation_names)))
+        for j, col in enumerate(cols):
+            obs[:, j] = col
         if oc.observe_crossing:
-            feats = crossing_features_batch(
+            crossing_features_batch(
                 s["valid"][first], s["xc"][first], s["yc"][first], s["pxx"][first],
                 s["pxy"][first], s["pyy"][first], s["s_r"][first], s["s_h"][first],
                 s["t_r"][first], s["t_h"][first], self._env_risk(), s["xr"][first],
                 s["yr"][first], c, sn, self._k.inv_d, self._k.inv_t, oc.std_scale,
-                oc.crossing_covariance)
-            obs = np.concatenate([obs, feats], axis=-1)
+                oc.crossing_covariance, out=obs[:, len(cols):])
         obs = obs.astype(np.float32)
         return obs.clip(-1.0, 1.0, out=obs)
 
@@ -597,24 +599,32 @@ class HRCrossingVectorEnv(VectorEnv):
             "is_success": self._success.copy(),
             "collision": collided,
             "crossing": {
-                "mean": np.stack((s["xc"][first], s["yc"][first]), axis=-1),
-                "cov": np.stack((s["pxx"][first], pxy, pxy, s["pyy"][first]),
-                                axis=-1).reshape(-1, 2, 2),
+                "mean": _columns(s["xc"][first], s["yc"][first]),
+                "cov": _columns(s["pxx"][first], pxy, pxy, s["pyy"][first]).reshape(-1, 2, 2),
                 "valid": s["valid"][first].copy(),
                 "s_robot": s["s_r"][first].copy(), "s_human": s["s_h"][first].copy(),
                 "t_robot": s["t_r"][first].copy(), "t_human": s["t_h"][first].copy(),
             },
             "pedestrian": {
-                "true": np.stack((P.x[:, 0], P.y[:, 0], w.ped_heading[:, 0],
-                                  np.hypot(P.vx[:, 0], P.vy[:, 0])), axis=-1),
-                "estimate": np.stack((s["xh"][first], s["yh"][first], s["phh"][first],
-                                      s["vh"][first]), axis=-1),
+                "true": _columns(P.x[:, 0], P.y[:, 0], w.ped_heading[:, 0],
+                                 np.hypot(P.vx[:, 0], P.vy[:, 0])),
+                "estimate": _columns(s["xh"][first], s["yh"][first], s["phh"][first],
+                                     s["vh"][first]),
             },
-            "robot": np.stack((R.x, R.y, w.robot_theta, R.v), axis=-1),
+            "robot": _columns(R.x, R.y, w.robot_theta, R.v),
             "separation": sep.copy(),
             "min_separation": self._min_sep.copy(),
         }
         return masked_info(info, mask)
+
+
+def _columns(*cols: np.ndarray) -> np.ndarray:
+    """``np.stack(cols, axis=-1)`` for float64 columns of one length ``n``: an (n, len(cols))
+    array, written column by column (about half of ``stack``'s cost at 64 envs)."""
+    out = np.empty((len(cols[0]), len(cols)))
+    for j, col in enumerate(cols):
+        out[:, j] = col
+    return out
 
 
 def _per_ped(a: np.ndarray, k: int) -> np.ndarray:

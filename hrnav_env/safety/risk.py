@@ -751,6 +751,8 @@ def conflict_risk_batch(
     ch = np.asarray(cov_human, dtype=np.float64)[j]
 
     def rows(a):
+        if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == phi_robot.shape:
+            return a[j]  # what broadcast_to gives for it, without its view (the env's case)
         return np.broadcast_to(np.asarray(a, dtype=np.float64), phi_robot.shape)[j]
 
     pr = passing_risk_batch(phi_robot[j], rows(x_robot), rows(y_robot),
