@@ -242,7 +242,9 @@ def float64_broadcast(*arrays) -> tuple[np.ndarray, ...]:
 
 def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     """:func:`ou_chord_variance` elementwise (``t``, ``sigma``, ``tau`` broadcast)."""
-    t, sigma, tau = float64_broadcast(t, sigma, tau)
+    # converted, not broadcast: every operation below broadcasts, so the result has the
+    # broadcast shape either way (and scalar sigma, tau -- the env's -- cost no views)
+    t, sigma, tau = (np.asarray(a, dtype=np.float64) for a in (t, sigma, tau))
     x = t / tau
     series = _series(_SERIES, x)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):

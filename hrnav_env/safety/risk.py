@@ -573,7 +573,10 @@ def _masked(applies: np.ndarray, risk: np.ndarray, terms: tuple, passing: bool
 
 def robot_path_end_batch(phi, x, y, goal_x, goal_y, goal_tolerance) -> np.ndarray:
     """:func:`robot_path_end` elementwise (all arguments broadcast)."""
-    phi, x, y, goal_x, goal_y, tol = _f64(phi, x, y, goal_x, goal_y, goal_tolerance)
+    phi, x, y, goal_x, goal_y = _f64(phi, x, y, goal_x, goal_y)
+    # converted, not broadcast: it enters through tol * tol, so the result has the
+    # broadcast shape either way (and the env's scalar costs no view)
+    tol = np.asarray(goal_tolerance, dtype=np.float64)
     gx, gy = goal_x - x, goal_y - y
     c, s = np.cos(phi), np.sin(phi)
     along = gx * c + gy * s
