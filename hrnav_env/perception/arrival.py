@@ -77,10 +77,17 @@ _SERIES = tuple(2.0 * (-1) ** (k + 1) * (k + 1) / math.factorial(k + 2) for k in
 
 
 def _series(coeffs, x):
-    """``x (c1 + x (c2 + ...))`` by Horner's rule, for a float or elementwise on an array."""
-    f = 0.0
-    for c in reversed(coeffs):
-        f = x * (c + f)
+    """``x (c1 + x (c2 + ...))`` by Horner's rule, for a float or elementwise on an array.
+
+    Each step is ``f = x (c + f)``; written as ``f += c; f *= x`` it updates one array in
+    place instead of making two (the same operations: addition and multiplication
+    commute exactly). The first step, ``x (c_n + 0)``, is ``x c_n`` (no coefficient is 0).
+    """
+    rev = coeffs[::-1]
+    f = x * rev[0]
+    for c in rev[1:]:
+        f += c
+        f *= x
     return f
 
 
