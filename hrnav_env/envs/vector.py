@@ -73,6 +73,7 @@ from gymnasium.vector.utils import batch_space
 from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
 from ..core import crossing_estimator
+from ..core.batched import block_factor
 from ..perception.arrival import (
     goal_chord_lookahead_batch,
     grown_heading_variances_batch,
@@ -220,39 +221,55 @@ class HRCrossingVectorEnv(VectorEnv):
         self._steps += 1
         if self._tracker is not None:
             self._tracker.step(w.measure_pedestrians().reshape(-1, 3), self.control_dt)
-        self._sense(None)
-
+        # the step's outcome is the world's alone, known before sensing: the autoreset can
+        # then sense the ending and the new episodes in one pass of the kernels
         goal_dist = w.robot_goal_distance
         collided = w.robots.collided.copy()
         success = (goal_dist <= rc.goal_tolerance) & ~collided
-        risk = self._env_risk()
+        terminated = success | collided
         n = self.num_envs
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, bool)
+        else:
+            truncated = self._steps >= self.max_episode_steps
+        done = terminated | truncated
+        ids = None
+        if self.autoreset_mode is AutoresetMode.SAME_STEP and done.any():
+            ids = np.flatnonzero(done)
+            ending = self._gather(None)
+            # the ending step's observation and info read the world as it ends
+            w = w.frozen()
+            specs = self.world.reset(ids)
+            self._restart(ids)
+            res_end, res_new = self._kernels_pair(ending, self._gather(ids))
+            self._store(None, res_end)
+        else:
+            self._sense(None)
+
+        risk = self._env_risk()
         terms, reward = step_reward(
             self.config.reward, progress=self._prev_goal_dist - goal_dist, success=success,
             collision=collided, risk=risk, wall=w.robots.hit_wall)
         self._prev_goal_dist = goal_dist
         self._success = success
-        terminated = success | collided
-        if self.max_episode_steps is None:
-            truncated = np.zeros(n, bool)
-        else:
-            truncated = self._steps >= self.max_episode_steps
-        obs = self._observe()
         everyone = np.ones(n, bool)
-        info = self._info(terms, everyone)
-        done = terminated | truncated
+        live, self.world = self.world, w
+        try:
+            obs = self._observe()
+            info = self._info(terms, everyone)
+        finally:
+            self.world = live
         if self.autoreset_mode is AutoresetMode.DISABLED:
             self._ended |= done
-        elif done.any():
-            ids = np.flatnonzero(done)
+        elif ids is not None:
             final_obs = np.full(n, None, dtype=object)
             for i in ids.tolist():
                 final_obs[i] = obs[i].copy()
             final_info = masked_info(_unmasked(_copy_info(info)), done)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
-            specs = self.world.reset(ids)
-            self._start(ids, specs)
+            self._store(ids, res_new)
+            self._settle(ids, specs)
             fresh_obs = self._observe()
             obs[ids] = fresh_obs[ids]
             fresh = self._info(self._zero_terms(), everyone, reset=True)
@@ -335,15 +352,26 @@ class HRCrossingVectorEnv(VectorEnv):
 
     def _start(self, ids: np.ndarray, specs) -> None:
         """Episode state of the envs ``ids`` just reset in the world (HRCrossingEnv.reset)."""
+        self._settle(ids, specs)
+        self._restart(ids)
+        self._sense(ids)
+
+    def _settle(self, ids: np.ndarray, specs) -> None:
+        """The episode bookkeeping of the envs ``ids`` just reset in the world."""
         w, k = self.world, self.n_peds
         for i, sp in zip(ids.tolist(), specs, strict=True):
             self._specs[i] = sp[0] if k == 1 else sp
         self._steps[ids] = 0
         self._ended[ids] = False
         self._success[ids] = False
-        self._v_cmd[ids] = 0.0  # a standing robot's risk at reset
         self._prev_goal_dist[ids] = w.robot_goal_distance[ids]
         self._min_sep[ids] = w.separation.min(axis=1)[ids]
+
+    def _restart(self, ids: np.ndarray) -> None:
+        """What the envs ``ids`` just reset in the world need before they are sensed: a
+        standing robot, the tracker's first measurement, a fresh goal-direction track."""
+        w, k = self.world, self.n_peds
+        self._v_cmd[ids] = 0.0  # a standing robot's risk at reset
         rows = (ids[:, None] * k + np.arange(k)).reshape(-1)
         # sensing draws from the reset envs' noise streams only (World's order per env:
         # the tracker's first measurement, then _sense's), never from the running envs'
@@ -352,7 +380,6 @@ class HRCrossingVectorEnv(VectorEnv):
             self._init_tracker(rows, z)
         if self._goal_dir is not None:
             self._goal_dir.restart(rows)
-        self._sense(ids)
 
     def _init_tracker(self, rows: np.ndarray, z: np.ndarray) -> None:
         t, m = self._tracker, self.num_envs * self.n_peds
@@ -364,6 +391,13 @@ class HRCrossingVectorEnv(VectorEnv):
     def _sense(self, ids: np.ndarray | None) -> None:
         """HRCrossingEnv._sense for the envs ``ids`` (None: all), drawing sensor noise
         from those envs' streams only."""
+        self._store(ids, self._kernels(self._gather(ids)))
+
+    def _gather(self, ids: np.ndarray | None) -> dict:
+        """The first half of :meth:`_sense`: its draws (odometry, and the sensor without a
+        tracker), its reads of the tracker, world and commands, and the goal-direction
+        update; every input of :meth:`_kernels` for the envs ``ids`` (None: all), as
+        arrays of their own (a reset of the world afterwards leaves them as they are)."""
         w, cfg, k = self.world, self.config, self.n_peds
         pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
         est_r = _per_ped(w.robot_estimate(env_ids=ids), k)
@@ -377,22 +411,50 @@ class HRCrossingVectorEnv(VectorEnv):
             ph = np.broadcast_to(self._sensor_cov, (len(hp), 3, 3)).copy()
             vh = np.hypot(w.peds.vx, w.peds.vy).reshape(-1)[pick]
             var_v = np.zeros(len(hp))
-        phr, xr, yr = est_r[:, 0], est_r[:, 1], est_r[:, 2]
-        phh, xh, yh = hp[:, 0].copy(), hp[:, 1], hp[:, 2]
+        phh = hp[:, 0].copy()
         back = vh < 0.0  # walking backwards along phi is walking forwards along phi + pi
         if back.any():
             vh = np.abs(vh)
             phh[back] = np.where(phh[back] <= 0.0, phh[back] + math.pi, phh[back] - math.pi)
-        vr = np.abs(_per_ped(w.robots.v, k))[pick]
         rk = cfg.risk
         vh_f = np.where(vh > rk.v_min, vh, rk.v_min)
-        goal_var = None
+        g_hat = goal_var = None
         if self._goal_dir is not None:  # HRCrossingEnv._sense: the chord heading
             g_hat, goal_var = self._goal_dir.update(
                 phh, vh >= cfg.estimator.min_speed, None if ids is None else pick)
-            phh, t_look = goal_chord_lookahead_batch(phr, xr, yr, phh, xh, yh, vh_f, g_hat,
-                                                     self._k.walk[1], rk.parallel_sin,
-                                                     rk.horizon)
+        R = w.robots
+        env_rows = slice(None) if ids is None else ids
+        return {"phr": est_r[:, 0], "xr": est_r[:, 1], "yr": est_r[:, 2], "phh": phh,
+                "xh": hp[:, 1], "yh": hp[:, 2], "vh": vh, "var_v": var_v, "vh_f": vh_f,
+                "ph": ph, "vr": np.abs(_per_ped(R.v, k))[pick], "g_hat": g_hat,
+                "goal_var": goal_var, "goal_x": R.goal_x[env_rows].copy(),
+                "goal_y": R.goal_y[env_rows].copy(),
+                "v_cmd": _per_ped(self._v_cmd, k)[pick].copy()}
+
+    def _kernels_pair(self, first: dict, second: dict) -> tuple[dict, dict]:
+        """:meth:`_kernels` of two :meth:`_gather` results in one pass: the rows of both
+        stacked, the results split again. Every kernel works row by row, so each row's
+        numbers are those of its own pass (the crossing estimate guards the one choice
+        made for a whole batch, :meth:`_estimate`)."""
+        both = {key: None if a is None else np.concatenate((a, second[key]))
+                for key, a in first.items()}
+        m = len(first["phr"])
+        res = self._kernels(both, split=m)
+        return ({key: a[:m] for key, a in res.items()},
+                {key: a[m:] for key, a in res.items()})
+
+    def _kernels(self, g: dict, split: int | None = None) -> dict:
+        """The second half of :meth:`_sense`: look-ahead, grown covariance, crossing
+        estimate, risk and arrival times of the rows of ``g`` (:meth:`_gather`), as
+        arrays (the names of ``self._s``, ``ped_cov`` and the quadrature's ``node_*``).
+        ``split``: ``g`` stacks two gathers, the first ``split`` rows the first's."""
+        cfg, k, rk = self.config, self.n_peds, self.config.risk
+        phr, xr, yr, phh, xh, yh = (g[n] for n in ("phr", "xr", "yr", "phh", "xh", "yh"))
+        vh, vh_f, ph = g["vh"], g["vh_f"], g["ph"]
+        if self._goal_dir is not None:  # HRCrossingEnv._sense: the chord heading
+            phh, t_look = goal_chord_lookahead_batch(phr, xr, yr, phh, xh, yh, vh_f,
+                                                     g["g_hat"], self._k.walk[1],
+                                                     rk.parallel_sin, rk.horizon)
         elif rk.grow_to_arrival:
             t_look = np.minimum(time_to_crossing_batch(phr, xr, yr, phh, xh, yh, vh_f,
                                                        rk.parallel_sin), rk.horizon)
@@ -401,29 +463,22 @@ class HRCrossingVectorEnv(VectorEnv):
         hv0, pv = self._k.odom_var
         hv, phh_var = grown_heading_variances_batch(t_look, hv0, ph[:, 0, 0], self._k.walk[0],
                                                     self._k.walk[1], rk.robot_heading_rate,
-                                                    goal_var)
+                                                    g["goal_var"])
         # 6-input covariance (phi_R, phi_H, x_R, y_R, x_H, y_H): robot odometry and the
         # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
         grown = ph.copy()
         grown[:, 0, 0] = phh_var
         xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate(
-            (phr, phh, xr, yr, xh, yh), hv, pv, grown)
+            (phr, phh, xr, yr, xh, yh), hv, pv, grown, split)
         valid = valid & (vh >= cfg.estimator.min_speed)
-
-        s = self._s
-        for name, value in (("phr", phr), ("xr", xr), ("yr", yr), ("phh", phh), ("xh", xh),
-                            ("yh", yh), ("vh", vh), ("var_v", var_v), ("vr", vr),
-                            ("xc", xc), ("yc", yc), ("pxx", pxx), ("pxy", pxy),
-                            ("pyy", pyy), ("s_r", s_r), ("s_h", s_h), ("valid", valid),
-                            ("lookahead", t_look)):
-            s[name][pick] = value
+        out = {"phr": phr, "xr": xr, "yr": yr, "phh": phh, "xh": xh, "yh": yh, "vh": vh,
+               "var_v": g["var_v"], "vr": g["vr"], "xc": xc, "yc": yc, "pxx": pxx,
+               "pxy": pxy, "pyy": pyy, "s_r": s_r, "s_h": s_h, "valid": valid,
+               "lookahead": t_look, "ped_cov": ph}
         # one robot per env: its path's end once per env, shared by the env's K rows
-        R = w.robots
-        env_rows = slice(None) if ids is None else ids
-        s["path_end"][pick] = _per_ped(robot_path_end_batch(
-            phr[::k], xr[::k], yr[::k], R.goal_x[env_rows], R.goal_y[env_rows],
-            cfg.robot.goal_tolerance), k)
-        self._ped_cov[pick] = ph
+        out["path_end"] = _per_ped(robot_path_end_batch(
+            phr[::k], xr[::k], yr[::k], g["goal_x"], g["goal_y"], cfg.robot.goal_tolerance), k)
+        nodes = None
         if self._quadrature is not None:  # HRCrossingEnv._sense: each node's crossing
             z = self._quadrature[0]
             rows, j = len(phh), len(z)
@@ -431,54 +486,102 @@ class HRCrossingVectorEnv(VectorEnv):
             rep = [np.repeat(a, j) for a in (phr, xr, yr)]
             xc_j, yc_j, pxx_j, pxy_j, pyy_j, *_ = self._estimate(
                 (rep[0], psi.reshape(-1), rep[1], rep[2], np.repeat(xh, j), np.repeat(yh, j)),
-                np.repeat(hv, j) if np.ndim(hv) else hv, pv, np.repeat(ph, j, axis=0))
-            for name, value in (("psi", psi), ("xc", xc_j), ("yc", yc_j), ("pxx", pxx_j),
-                                ("pxy", pxy_j), ("pyy", pyy_j)):
-                self._nodes[name][pick] = np.reshape(value, (rows, j))
-        v_cmd = _per_ped(self._v_cmd, k)[pick]  # read only (the risk kernels copy)
-        c = self._risk_terms(v_cmd, pick)
-        s["risk"][pick] = c.risk
-        t_r = robot_arrival_batch(s_r, vr, v_cmd, cfg.robot.max_wheel_accel, rk.v_min)[0]
+                np.repeat(hv, j) if np.ndim(hv) else hv, pv, np.repeat(ph, j, axis=0),
+                None if split is None else split * j)
+            nodes = {name: np.reshape(value, (rows, j)) for name, value in (
+                ("psi", psi), ("xc", xc_j), ("yc", yc_j), ("pxx", pxx_j), ("pxy", pxy_j),
+                ("pyy", pyy_j))}
+            out.update({f"node_{name}": a for name, a in nodes.items()})
+        v_cmd = g["v_cmd"]
+        c = self._risk_rows(out, ph, nodes, v_cmd, split)
+        out["risk"] = c.risk
+        t_r = robot_arrival_batch(s_r, g["vr"], v_cmd, cfg.robot.max_wheel_accel, rk.v_min)[0]
         arrival = c.applies & ~c.passing  # as HRCrossingEnv: the arrival model's times
-        s["t_r"][pick] = np.where(arrival, c.t_robot, t_r)
-        s["t_h"][pick] = np.where(arrival, c.t_human, s_h / vh_f)
+        out["t_r"] = np.where(arrival, c.t_robot, t_r)
+        out["t_h"] = np.where(arrival, c.t_human, s_h / vh_f)
+        return out
 
-    def _estimate(self, m, hv, pv: float, ph: np.ndarray):
+    def _store(self, ids: np.ndarray | None, res: dict) -> None:
+        """:meth:`_kernels`' results ``res`` into the rows of the envs ``ids`` (None:
+        all) of ``self._s``, the pedestrian covariances and the quadrature nodes."""
+        k = self.n_peds
+        pick = slice(None) if ids is None else (ids[:, None] * k + np.arange(k)).reshape(-1)
+        s = self._s
+        for name, value in res.items():
+            if name == "ped_cov":
+                self._ped_cov[pick] = value
+            elif name.startswith("node_"):
+                self._nodes[name[5:]][pick] = value
+            else:
+                s[name][pick] = value
+
+    def _estimate(self, m, hv, pv: float, ph: np.ndarray, split: int | None = None):
         """The crossing estimates of the ``M`` problems of input means ``m`` (six arrays
         (M,)) and the block covariance of ``hv``, ``pv`` and ``ph (M, 3, 3)``: the
-        configured method's batch kernel (the core's registry, ``batch_blocks``)."""
+        configured method's batch kernel (the core's registry, ``batch_blocks``).
+
+        ``split``: the problems are two batches, the first ``split`` rows and the rest
+        (:meth:`_kernels_pair`); one call serves both only when ``batch_blocks`` takes its
+        block kernel, which is elementwise, for the whole (``block_factor``'s conditions
+        then hold for each part too); otherwise each part gets its own call, as before.
+        """
+        if split is not None and (self._estimator.spec.batch is None
+                                  or block_factor(hv, pv, ph) is None):
+            def part(rows):
+                return self._estimate(tuple(a[rows] for a in m),
+                                      hv[rows] if np.ndim(hv) else hv, pv, ph[rows])
+            a, b = part(slice(None, split)), part(slice(split, None))
+            return tuple(np.concatenate(pair) for pair in zip(a, b, strict=True))
         xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch_blocks(m, hv, pv, ph)
         return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
 
     def _risk_terms(self, v_cmd: np.ndarray, pick=slice(None)) -> ConflictRisk:
         """HRCrossingEnv._risk_terms for the rows ``pick``, commanded speeds ``v_cmd``."""
-        s, cfg = self._s, self.config
-        phr, xr, yr = s["phr"][pick], s["xr"][pick], s["yr"][pick]
-        phh, xh, yh, vh = s["phh"][pick], s["xh"][pick], s["yh"][pick], s["vh"][pick]
+        s = self._s
+        rows = {name: s[name][pick] for name in (
+            "phr", "xr", "yr", "phh", "xh", "yh", "vh", "xc", "yc", "pxx", "pxy", "pyy", "vr",
+            "var_v", "path_end")}
+        nodes = (None if self._quadrature is None else
+                 {name: a[pick] for name, a in self._nodes.items()})
+        return self._risk_rows(rows, self._ped_cov[pick], nodes, v_cmd)
+
+    def _risk_rows(self, r: Mapping, ped_cov: np.ndarray, nodes: dict | None,
+                   v_cmd: np.ndarray, split: int | None = None) -> ConflictRisk:
+        """HRCrossingEnv._risk_terms of the rows given as arrays: ``r`` the estimate's
+        (names of ``self._s``), ``ped_cov`` their pedestrian covariances, ``nodes`` their
+        quadrature nodes (``(rows, J)`` arrays; None without quadrature). ``split``: the
+        rows are two batches (:meth:`_kernels`), whose node weighting is made per batch
+        (a matrix product need not give a row the same bits in a taller matrix)."""
+        cfg = self.config
+        phr, xr, yr = r["phr"], r["xr"], r["yr"]
+        phh, xh, yh, vh = r["phh"], r["xh"], r["yh"], r["vh"]
         hv0, pv = self._k.odom_var
-        terms = conflict_risk_batch(s["xc"][pick], s["yc"][pick], s["pxx"][pick],
-                                    s["pxy"][pick], s["pyy"][pick], phr, xr, yr, hv0, pv, phh,
-                                    xh, yh, self._ped_cov[pick], s["vr"][pick], v_cmd, vh,
-                                    s["var_v"][pick], self._k.radius_sum,
+        terms = conflict_risk_batch(r["xc"], r["yc"], r["pxx"], r["pxy"], r["pyy"], phr, xr,
+                                    yr, hv0, pv, phh, xh, yh, ped_cov, r["vr"], v_cmd, vh,
+                                    r["var_v"], self._k.radius_sum,
                                     cfg.robot.max_wheel_accel, cfg.estimator.min_speed,
                                     self._k.walk[0], self._k.walk[1], cfg.risk,
-                                    path_end=s["path_end"][pick])
+                                    path_end=r["path_end"])
         if self._quadrature is None:
             return terms
         # HRCrossingEnv._risk_terms: the expectation over the nodes, each without growth
         w = self._quadrature[1]
         j = len(w)
-        nd = {name: a[pick].reshape(-1) for name, a in self._nodes.items()}
+        nd = {name: a.reshape(-1) for name, a in nodes.items()}
         rep = [np.repeat(np.broadcast_to(a, phr.shape), j) for a in
-               (phr, xr, yr, xh, yh, s["vr"][pick], v_cmd, vh, s["var_v"][pick],
-                s["path_end"][pick])]
+               (phr, xr, yr, xh, yh, r["vr"], v_cmd, vh, r["var_v"], r["path_end"])]
         node = conflict_risk_batch(nd["xc"], nd["yc"], nd["pxx"], nd["pxy"], nd["pyy"],
                                    rep[0], rep[1], rep[2], hv0, pv, nd["psi"], rep[3], rep[4],
-                                   np.repeat(self._ped_cov[pick], j, axis=0), rep[5], rep[6],
+                                   np.repeat(ped_cov, j, axis=0), rep[5], rep[6],
                                    rep[7], rep[8], self._k.radius_sum,
                                    cfg.robot.max_wheel_accel, cfg.estimator.min_speed, 0.0,
                                    self._k.walk[1], cfg.risk, path_end=rep[9])
-        risk = np.clip(node.risk.reshape(-1, j) @ w, 0.0, 1.0)
+        per_node = node.risk.reshape(-1, j)
+        if split is None:
+            risk = np.clip(per_node @ w, 0.0, 1.0)
+        else:
+            risk = np.concatenate([np.clip(part @ w, 0.0, 1.0)
+                                   for part in (per_node[:split], per_node[split:])])
         return terms._replace(risk=risk)
 
     def predicted_risk(self, v_robot, env_ids=None) -> np.ndarray:

@@ -17,8 +17,15 @@ def _zeros(shape, dtype=np.float64):
     return np.zeros(shape, dtype=dtype)
 
 
+class _Arrays:
+    """``copy()`` for the state dataclasses: the same fields, each array copied."""
+
+    def copy(self):
+        return type(self)(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+
 @dataclass
-class RobotState:
+class RobotState(_Arrays):
     """Per-env robot arrays, shape ``(N,)`` (m, rad, m/s, rad/s)."""
 
     x: np.ndarray
@@ -48,7 +55,7 @@ class RobotState:
 
 
 @dataclass
-class PedestrianState:
+class PedestrianState(_Arrays):
     """Per-pedestrian arrays, shape ``(N, K)`` (m, rad, m/s)."""
 
     x: np.ndarray

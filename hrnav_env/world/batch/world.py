@@ -25,6 +25,7 @@ same for every N and every tile.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -486,6 +487,16 @@ class BatchWorld:
         return out
 
     # ---------------------------------------------------------------- derived state
+
+    def frozen(self) -> BatchWorld:
+        """A read-only twin of this world holding copies of the present robot and
+        pedestrian arrays: its state and derived state (``separation``, ``robot_theta``,
+        ...) keep today's values when this world is reset or stepped. Only for reading
+        (it shares the pymunk space and the random streams)."""
+        twin = copy.copy(self)
+        twin.robots = self.robots.copy()
+        twin.peds = self.peds.copy()
+        return twin
 
     @property
     def robot_theta(self) -> np.ndarray:
