@@ -754,9 +754,14 @@ def conflict_risk_batch(
     ch = np.asarray(cov_human, dtype=np.float64)[j]
 
     def rows(a):
+        # what broadcast_to(a, shape)[j] gives, without the view for the env's arguments
+        # (float64 arrays of the batch shape, and scalars)
         if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == phi_robot.shape:
-            return a[j]  # what broadcast_to gives for it, without its view (the env's case)
-        return np.broadcast_to(np.asarray(a, dtype=np.float64), phi_robot.shape)[j]
+            return a[j]
+        a = np.asarray(a, dtype=np.float64)
+        if a.ndim == 0:
+            return np.full(len(j), a)
+        return np.broadcast_to(a, phi_robot.shape)[j]
 
     pr = passing_risk_batch(phi_robot[j], rows(x_robot), rows(y_robot),
                             rows(var_phi_robot), rows(var_pos_robot), phi_human[j],
