@@ -65,6 +65,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validate import check_flag, check_integer, check_real
+from ..perception.arrival import float64_broadcast as _f64
 from ..perception.arrival import grown_heading_variances, grown_heading_variances_batch
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
@@ -521,10 +522,6 @@ def _erf(x: np.ndarray) -> np.ndarray:
     return np.fromiter(map(math.erf, x.ravel().tolist()), np.float64, x.size).reshape(x.shape)
 
 
-def _f64(*arrays):
-    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
-
-
 def robot_arrival_batch(s, v0, v_cmd, accel: float, v_min: float):
     """:func:`robot_arrival` elementwise: ``(t, v)`` arrays for arrays ``s, v0, v_cmd``."""
     s, v0, v_cmd = _f64(s, v0, v_cmd)
@@ -576,7 +573,10 @@ def _masked(applies: np.ndarray, risk: np.ndarray, terms: tuple, passing: bool
 
 def robot_path_end_batch(phi, x, y, goal_x, goal_y, goal_tolerance) -> np.ndarray:
     """:func:`robot_path_end` elementwise (all arguments broadcast)."""
-    phi, x, y, goal_x, goal_y, tol = _f64(phi, x, y, goal_x, goal_y, goal_tolerance)
+    phi, x, y, goal_x, goal_y = _f64(phi, x, y, goal_x, goal_y)
+    # converted, not broadcast: it enters through tol * tol, so the result has the
+    # broadcast shape either way (and the env's scalar costs no view)
+    tol = np.asarray(goal_tolerance, dtype=np.float64)
     gx, gy = goal_x - x, goal_y - y
     c, s = np.cos(phi), np.sin(phi)
     along = gx * c + gy * s
@@ -754,7 +754,14 @@ def conflict_risk_batch(
     ch = np.asarray(cov_human, dtype=np.float64)[j]
 
     def rows(a):
-        return np.broadcast_to(np.asarray(a, dtype=np.float64), phi_robot.shape)[j]
+        # what broadcast_to(a, shape)[j] gives, without the view for the env's arguments
+        # (float64 arrays of the batch shape, and scalars)
+        if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == phi_robot.shape:
+            return a[j]
+        a = np.asarray(a, dtype=np.float64)
+        if a.ndim == 0:
+            return np.full(len(j), a)
+        return np.broadcast_to(a, phi_robot.shape)[j]
 
     pr = passing_risk_batch(phi_robot[j], rows(x_robot), rows(y_robot),
                             rows(var_phi_robot), rows(var_pos_robot), phi_human[j],
