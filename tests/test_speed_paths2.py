@@ -424,7 +424,7 @@ def test_vector_estimates_equal_the_6x6_batch_path(cls_kwargs, monkeypatch):
 
     fast = run()
 
-    def slow(self, m, hv, pv, ph):
+    def slow(self, m, hv, pv, ph, split=None):  # the 6x6 path is elementwise
         C = np.zeros((len(ph), 6, 6))
         C[:, 0, 0] = hv
         C[:, 2, 2] = C[:, 3, 3] = pv

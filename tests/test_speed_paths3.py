@@ -318,7 +318,7 @@ def test_estimate_of_two_batches_falls_back_to_two_calls_off_the_block_kernel():
     ph[4] = np.diag([0.0, 0.04, 0.04])  # a known heading: no block kernel for that batch
     assert block_factor(hv[:3], 0.01, ph[:3]) is not None
     assert block_factor(hv, 0.01, ph) is None
-    got = base._estimate_parts(m, hv, 0.01, ph, split=3)
+    got = base._estimate(m, hv, 0.01, ph, split=3)
     first = base._estimate(tuple(x[:3] for x in m), hv[:3], 0.01, ph[:3])
     second = base._estimate(tuple(x[3:] for x in m), hv[3:], 0.01, ph[3:])
     for g, f, s in zip(got, first, second, strict=True):

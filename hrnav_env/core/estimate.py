@@ -334,14 +334,26 @@ class CrossingEstimator:
             return res
         return _tuple_of_arrays([estimate_crossing(mean, cov, self.method, **self.params)])
 
-    def batch_blocks(self, m, hv, pv: float, ph: np.ndarray) -> tuple:
+    def batch_blocks(self, m, hv, pv: float, ph: np.ndarray, split: int | None = None
+                     ) -> tuple:
         """``batch`` of :func:`~hrnav_env.core.batched.block_cov` ``(hv, pv, ph)`` with
-        the inputs' means ``m`` (six arrays of shape (M,), paper order); class docstring."""
+        the inputs' means ``m`` (six arrays of shape (M,), paper order); class docstring.
+
+        ``split``: the problems are two batches stacked, the first ``split`` rows and the
+        rest, and each gets the numbers it would get alone. The block kernel is
+        elementwise, and its conditions hold for each part when they hold for the whole,
+        so one call serves both; otherwise each part takes its own path, as it would alone.
+        """
         if self.spec.batch is not None:
             blocks = batched.block_factor(hv, pv, ph)
             if blocks is not None:
                 s, L = blocks
                 return self.spec.batch(list(m), s, L, ALL_INPUTS, self.tol, self.weights)
+        if split is not None:
+            parts = [self.batch_blocks(tuple(a[rows] for a in m),
+                                       hv[rows] if np.ndim(hv) else hv, pv, ph[rows])
+                     for rows in (slice(None, split), slice(split, None))]
+            return tuple(np.concatenate(pair) for pair in zip(*parts, strict=True))
         return self.batch(np.stack(m, axis=-1), batched.block_cov(hv, pv, ph))
 
     def _batch_whole(self, mean: np.ndarray, cov: np.ndarray) -> tuple:

@@ -73,7 +73,6 @@ from gymnasium.vector.utils import batch_space
 from .._gym import MAX_EPISODE_STEPS, masked_info
 from .._validate import check_integer, show
 from ..core import crossing_estimator
-from ..core.batched import block_factor
 from ..perception.arrival import (
     goal_chord_lookahead_batch,
     grown_heading_variances_batch,
@@ -468,7 +467,7 @@ class HRCrossingVectorEnv(VectorEnv):
         # pedestrian's (phi, x, y) block at (1, 4, 5), its heading variance grown
         grown = ph.copy()
         grown[:, 0, 0] = phh_var
-        xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate_parts(
+        xc, yc, pxx, pxy, pyy, s_r, s_h, valid = self._estimate(
             (phr, phh, xr, yr, xh, yh), hv, pv, grown, split)
         valid = valid & (vh >= cfg.estimator.min_speed)
         out = {"phr": phr, "xr": xr, "yr": yr, "phh": phh, "xh": xh, "yh": yh, "vh": vh,
@@ -484,7 +483,7 @@ class HRCrossingVectorEnv(VectorEnv):
             rows, j = len(phh), len(z)
             psi = phh[:, None] + np.sqrt(np.maximum(phh_var - ph[:, 0, 0], 0.0))[:, None] * z
             rep = [np.repeat(a, j) for a in (phr, xr, yr)]
-            xc_j, yc_j, pxx_j, pxy_j, pyy_j, *_ = self._estimate_parts(
+            xc_j, yc_j, pxx_j, pxy_j, pyy_j, *_ = self._estimate(
                 (rep[0], psi.reshape(-1), rep[1], rep[2], np.repeat(xh, j), np.repeat(yh, j)),
                 np.repeat(hv, j) if np.ndim(hv) else hv, pv, np.repeat(ph, j, axis=0),
                 None if split is None else split * j)
@@ -515,28 +514,15 @@ class HRCrossingVectorEnv(VectorEnv):
             else:
                 s[name][pick] = value
 
-    def _estimate(self, m, hv, pv: float, ph: np.ndarray):
+    def _estimate(self, m, hv, pv: float, ph: np.ndarray, split: int | None = None):
         """The crossing estimates of the ``M`` problems of input means ``m`` (six arrays
         (M,)) and the block covariance of ``hv``, ``pv`` and ``ph (M, 3, 3)``: the
-        configured method's batch kernel (the core's registry, ``batch_blocks``)."""
-        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch_blocks(m, hv, pv, ph)
+        configured method's batch kernel (the core's registry, ``batch_blocks``).
+        ``split``: the rows are two batches stacked (:meth:`_kernels_pair`), each
+        estimated as on its own."""
+        xc, yc, pxx, pxy, pyy, s_r, s_h, _, valid = self._estimator.batch_blocks(
+            m, hv, pv, ph, split)
         return xc, yc, pxx, pxy, pyy, s_r, s_h, valid
-
-    def _estimate_parts(self, m, hv, pv: float, ph: np.ndarray, split: int | None):
-        """:meth:`_estimate` of problems that are two batches, the first ``split`` rows and
-        the rest (:meth:`_kernels_pair`; None: one batch). One call serves both only when
-        ``batch_blocks`` takes its block kernel, which is elementwise, for the whole
-        (``block_factor``'s conditions then hold for each part too); otherwise each part
-        gets its own call, as in two passes."""
-        if split is None or (self._estimator.spec.batch is not None
-                             and block_factor(hv, pv, ph) is not None):
-            return self._estimate(m, hv, pv, ph)
-
-        def part(rows):
-            return self._estimate(tuple(a[rows] for a in m),
-                                  hv[rows] if np.ndim(hv) else hv, pv, ph[rows])
-        a, b = part(slice(None, split)), part(slice(split, None))
-        return tuple(np.concatenate(pair) for pair in zip(a, b, strict=True))
 
     def _risk_terms(self, v_cmd: np.ndarray, pick=slice(None)) -> ConflictRisk:
         """HRCrossingEnv._risk_terms for the rows ``pick``, commanded speeds ``v_cmd``."""
