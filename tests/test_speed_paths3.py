@@ -20,12 +20,12 @@ import pytest
 
 import hrnav_env  # noqa: F401
 from hrnav_env._gym import masked_info
+from hrnav_env.core._checks import float64_broadcast
 from hrnav_env.core.batched import block_factor
 from hrnav_env.core.kalman import AgentTracker
 from hrnav_env.envs.reward import step_reward
 from hrnav_env.envs.vector import _columns, _copy_info, _overwrite_rows, _unmasked
 from hrnav_env.perception import arrival
-from hrnav_env.perception.arrival import float64_broadcast
 from hrnav_env.safety.risk import robot_path_end_batch
 
 

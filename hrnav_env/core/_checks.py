@@ -51,6 +51,27 @@ def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
+def float64_broadcast(*arrays) -> tuple[np.ndarray, ...]:
+    """The arguments as float64 arrays of their broadcast shape: what
+    ``np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))`` returns,
+    the input normalisation of the batch kernels of :mod:`hrnav_env.perception.arrival`
+    and :mod:`hrnav_env.safety.risk`.
+
+    Arguments that already are float64 ndarrays of one shape (what the vector env passes,
+    about fifteen calls a step) come back as given, as ``broadcast_arrays`` returns them,
+    without its shape computation (about 5 us a call with 15 arguments).
+    """
+    first = arrays[0]
+    if type(first) is np.ndarray and first.dtype == np.float64:
+        shape = first.shape
+        for a in arrays:
+            if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+                break
+        else:
+            return arrays
+    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+
+
 def as_covariance(value, name: str, n: int, batch_shape: tuple[int, ...] | None = None):
     """``value`` as a float64 symmetric PSD array of shape (..., n, n).
 

@@ -57,6 +57,8 @@ import math
 
 import numpy as np
 
+from ..core._checks import float64_broadcast
+
 
 def ou_chord_variance(t: float, sigma: float, tau: float) -> float:
     """Variance (rad^2) of the chord heading's error over a look-ahead of ``t`` s.
@@ -225,26 +227,6 @@ def heading_quadrature(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
 # -- batched twins ------------------------------------------------------------------------
 # The same formulas on numpy arrays (leading axes broadcast), for the vector environment;
 # tests/test_risk_batch.py ties each to its scalar function above.
-
-
-def float64_broadcast(*arrays) -> tuple[np.ndarray, ...]:
-    """The arguments as float64 arrays of their broadcast shape: what
-    ``np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))`` returns,
-    the input normalisation of these kernels and of :mod:`hrnav_env.safety.risk`'s.
-
-    Arguments that already are float64 ndarrays of one shape (what the vector env passes,
-    about fifteen calls a step) come back as given, as ``broadcast_arrays`` returns them,
-    without its shape computation (about 5 us a call with 15 arguments).
-    """
-    first = arrays[0]
-    if type(first) is np.ndarray and first.dtype == np.float64:
-        shape = first.shape
-        for a in arrays:
-            if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
-                break
-        else:
-            return arrays
-    return np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
 
 
 def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:

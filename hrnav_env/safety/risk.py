@@ -65,7 +65,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validate import check_flag, check_integer, check_real
-from ..perception.arrival import float64_broadcast as _f64
+from ..core._checks import float64_broadcast as _f64
 from ..perception.arrival import grown_heading_variances, grown_heading_variances_batch
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
