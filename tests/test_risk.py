@@ -15,6 +15,7 @@ from hrnav_env.safety import (
     arrival_risk,
     conflict_event,
     conflict_probability,
+    gap_posterior,
     passing_risk,
     robot_arrival,
 )
@@ -75,7 +76,9 @@ def test_matches_monte_carlo_of_the_arrival_gap_with_speed_uncertainty():
     speeds = v_h + math.sqrt(var_v) * rng.standard_normal(len(pts))
     p_r, p_h = -4.0 * u_r, -5.5 * u_h
     dt = (pts - p_r) @ u_r / v_r - (pts - p_h) @ u_h / speeds
-    cfg = RiskConfig(sigma_floor=1e-3)  # the smallest allowed; negligible against sigma
+    # the smallest floor allowed (negligible against sigma); a flat prior over gaps: the
+    # oracle samples the tracked gap itself
+    cfg = RiskConfig(sigma_floor=1e-3, gap_prior=False)
     res = _risk(phi_r, phi_h, 4.0, 5.5, cov=(0.09, 0.03, 0.05), v_r=v_r, v_h=v_h,
                 var_v=var_v, cfg=cfg)
     assert abs(res.mu - (4.0 / v_r - 5.5 / v_h)) < 1e-12
@@ -83,6 +86,49 @@ def test_matches_monte_carlo_of_the_arrival_gap_with_speed_uncertainty():
     assert abs(res.risk - np.mean(np.abs(dt) < res.window)) < 0.01
     # the crossing covariance and the speed both widen the gap's distribution
     assert res.var_crossing > 0.0 and res.var_speed > 0.0
+
+
+def test_gap_prior_posterior_matches_importance_weighted_prior_draws():
+    # oracle: the Bayesian model the prior stands for -- a true gap D ~ N(0, s_p^2), the
+    # tracked gap mu ~ N(D, sigma^2) -- sampled directly: prior draws of D weighted by the
+    # likelihood of the tracked mu; P(|D| < w | mu) is the weighted share inside the window
+    rng = np.random.default_rng(3)
+    draws = 2.0 * rng.standard_normal(2_000_000)
+    for mu, sigma, sp in ((0.8, 0.46, 2.0), (2.5, 1.2, 2.0), (-1.5, 2.0, 1.0), (0.3, 0.1, 2.0)):
+        d = sp / 2.0 * draws
+        lw = -0.5 * ((mu - d) / sigma) ** 2
+        wts = np.exp(lw - lw.max())
+        m, s = gap_posterior(mu, sigma, sp)
+        assert abs(m - np.sum(wts * d) / wts.sum()) < 0.01 * (1.0 + abs(m))
+        assert abs(s - math.sqrt(np.sum(wts * (d - m) ** 2) / wts.sum())) < 0.01 * s
+        w = 0.9
+        oracle = np.sum(wts * (np.abs(d) < w)) / wts.sum()
+        assert abs(conflict_probability(m, s, w) - oracle) < 0.005, (mu, sigma, sp)
+
+
+def test_gap_prior_pulls_uncertain_gaps_towards_a_conflict_and_off_is_flat():
+    flat = RiskConfig(gap_prior=False)
+    geo = (0.3, 2.0, 4.0, 5.5)
+    # the flat prior is the tracked gap's Gaussian, bit for bit
+    res = _risk(*geo, cov=(0.09, 0.03, 0.05), v_r=0.8, v_h=1.3, var_v=0.01, cfg=flat)
+    assert res.risk == conflict_probability(res.mu, res.sigma, res.window)
+    assert gap_posterior(0.7, 0.3, math.inf) == (0.7, 0.3)
+    # a finite prior scores the posterior of the same recorded terms (mu, sigma unchanged)
+    prior = RiskConfig(gap_prior_std=2.0)
+    pos = _risk(*geo, cov=(0.09, 0.03, 0.05), v_r=0.8, v_h=1.3, var_v=0.01, cfg=prior)
+    assert (pos.mu, pos.sigma, pos.window) == (res.mu, res.sigma, res.window)
+    assert pos.risk == conflict_probability(*gap_posterior(res.mu, res.sigma, 2.0),
+                                            res.window)
+    # outside the window an uncertain gap is pulled in (more risk), a sure one barely moves
+    wide = _risk(0.3, 2.0, 4.0, 9.0, cov=(0.5, 0.0, 0.5), v_r=0.8, v_h=1.3, var_v=0.04)
+    wide_flat = _risk(0.3, 2.0, 4.0, 9.0, cov=(0.5, 0.0, 0.5), v_r=0.8, v_h=1.3, var_v=0.04,
+                      cfg=flat)
+    assert abs(wide.mu) > wide.window and wide.risk > wide_flat.risk + 0.01
+    sure = _risk(0.3, 2.0, 4.0, 9.0, cov=(1e-4, 0.0, 1e-4), v_r=0.8, v_h=1.3, cfg=prior)
+    sure_flat = _risk(0.3, 2.0, 4.0, 9.0, cov=(1e-4, 0.0, 1e-4), v_r=0.8, v_h=1.3, cfg=flat)
+    assert abs(sure.risk - sure_flat.risk) < 1e-3
+
+
 
 
 def test_robot_arrival_matches_integrating_the_speed_ramp():

@@ -28,6 +28,8 @@ from hrnav_env.safety import (
     conflict_probability_batch,
     conflict_risk,
     conflict_risk_batch,
+    gap_posterior,
+    gap_posterior_batch,
     passing_risk,
     passing_risk_batch,
     robot_arrival,
@@ -72,6 +74,17 @@ def test_robot_arrival_batch_equals_scalar_on_every_branch():
     for mask in (~ahead, ahead & (s >= d_ramp), ahead & (s < d_ramp) & (vcf > v0p),
                  ahead & (s < d_ramp) & (vcf < v0p)):
         assert mask.sum() > 100
+
+
+def test_gap_posterior_batch_equals_scalar():
+    rng = np.random.default_rng(4)
+    mu = rng.normal(0, 3, M)
+    sigma = rng.uniform(1e-3, 5, M)
+    for sp in (0.5, 2.0, 30.0, math.inf):
+        ref = np.array([gap_posterior(a, b, sp) for a, b in zip(mu, sigma, strict=True)])
+        m, s = gap_posterior_batch(mu, sigma, sp)
+        _close(m, ref[:, 0], "m")
+        _close(s, ref[:, 1], "s")
 
 
 def test_conflict_probability_batch_equals_scalar():

@@ -2,8 +2,9 @@
 
 * **mean only** -- the risk model's formula with the crossing covariance set to zero:
   ``P(|dt| < w)`` with ``sigma^2 = var_speed + sigma_floor^2`` (the crossing *mean* still
-  drives ``mu``); steps without a usable crossing keep the passing model's risk. For the
-  crossing point: the mean with a zero covariance.
+  drives ``mu``) and the same prior over gaps (``risk.gap_prior``, whose pull now
+  follows the smaller ``sigma``); steps without a usable crossing keep the passing
+  model's risk. For the crossing point: the mean with a zero covariance.
 * **constant velocity** -- the usual tracker-only predictor: both agents keep their present
   velocity (the robot its heading and commanded speed, the pedestrian its tracked heading
   and speed), the pedestrian's present state drawn from the tracker's Gaussian; the risk
@@ -25,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..perception.arrival import ou_chord_variance_batch
-from ..safety.risk import conflict_probability_batch
+from ..safety.risk import RiskConfig, conflict_probability_batch, gap_posterior_batch
 
 
 def _tracker_draws(r, sl: slice, rng, n_draws: int, heading_growth=None):
@@ -46,16 +47,30 @@ def _tracker_draws(r, sl: slice, rng, n_draws: int, heading_growth=None):
             r["ped_y"][sl, None] + draw[..., 2], vh)
 
 
-def mean_only_risk(r, sigma_floor: float) -> np.ndarray:
-    """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`.
+def mean_only_risk(r, risk: RiskConfig) -> np.ndarray:
+    """Mean-only risk (module docstring) for the records ``r`` of :class:`.study.Rollouts`
+    scored with the risk model ``risk`` (its ``sigma_floor`` and gap prior).
 
     Rows scored by the passing model (no usable crossing: ``passing``) have no crossing
     covariance to drop and keep the model's own risk.
     """
+    sigma = np.sqrt(r["var_speed"] + risk.sigma_floor * risk.sigma_floor)
+    return rescored_risk(r, sigma, risk.prior_std, keep_passing=True)
+
+
+def rescored_risk(r, sigma, prior_std: float, keep_passing: bool = True) -> np.ndarray:
+    """The recorded risk re-scored with another arrival-time-gap std ``sigma`` (per step)
+    or prior ``prior_std`` (:func:`hrnav_env.safety.risk.gap_posterior`): the crossing
+    rows get ``P(|dt| < w)`` from the recorded ``mu`` and ``window``; the passing rows keep
+    the recorded risk (``keep_passing``, else 0) and the others are 0. Exact for the
+    records of the default, Gaussian-gap risk (``risk.heading_nodes = 0``): the policies
+    are non-reactive, so a different cost changes no trajectory."""
     crossing = r["applies"] & ~r["passing"]
-    sigma = np.sqrt(r["var_speed"] + sigma_floor * sigma_floor)
-    p = conflict_probability_batch(r["mu"], sigma, r["window"])
-    return np.where(crossing, p, np.where(r["passing"], r["cost"], 0.0))
+    out = np.where(r["passing"], r["cost"], 0.0) if keep_passing else np.zeros(len(crossing))
+    sigma = np.broadcast_to(sigma, crossing.shape)[crossing]
+    out[crossing] = conflict_probability_batch(
+        *gap_posterior_batch(r["mu"][crossing], sigma, prior_std), r["window"][crossing])
+    return out
 
 
 def constant_velocity_risk(r, d: float, horizon: float, n_draws: int = 256,

@@ -256,7 +256,7 @@ def _job(args) -> dict:
     cond = Condition(PRIMARY.scenario, PRIMARY.heading_std, policy)
     r, s = oracle_rollout(cond, seeds, continuations=continuations, stride=stride)
     rows = s["row"]
-    mo = mean_only_risk(r, RiskConfig().sigma_floor)
+    mo = mean_only_risk(r, RiskConfig())
     return {
         # one bootstrap group per (policy, seed): the episode
         "group": np.asarray([list(POLICIES).index(policy) * 10**8 + int(seeds[e])

@@ -21,10 +21,11 @@ interval of observed − predicted, judged against the gap tolerance (:func:`bin
 ``--seed-set K`` moves the held-out seeds to another disjoint set inside the held-out range,
 to see the spread between equally valid sets directly.
 
-``--fit`` first fits the risk model's one free parameter, ``risk.robot_heading_rate``, on
-the separate fit seeds (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) by the
-crossing points' mean Gaussian NLL, and reports the table; the default in
-:class:`hrnav_env.safety.risk.RiskConfig` is the value it chose. It also checks the
+``--fit`` first fits the risk model's two free parameters on the separate fit seeds
+(:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) and reports their tables:
+``risk.robot_heading_rate`` by the crossing points' mean Gaussian NLL, then
+``risk.gap_prior_std`` by the Brier score (:func:`fit_gap_prior_std`); the defaults in
+:class:`hrnav_env.safety.risk.RiskConfig` are the values it chose. It also checks the
 tracker's speed variance there (:func:`tracker_speed_check`, a diagnostic table).
 """
 
@@ -45,7 +46,7 @@ import numpy as np
 from ..cli import check_output_dir, int_at_least, jsonable
 from ..envs.config import HRCrossingConfig
 from ..safety.risk import RiskConfig
-from .baselines import constant_velocity_risk, mean_only_risk, sampled_risk
+from .baselines import constant_velocity_risk, mean_only_risk, rescored_risk, sampled_risk
 from .metrics import brier_ratio_ci, summarize_crossing, summarize_probabilities
 from .study import (
     FIT_SEED_START,
@@ -70,6 +71,9 @@ METHODS = {
 }
 #: The static ablation: the paper's covariance from the present uncertainty only.
 STATIC = "sigma_point_static"
+#: The flat-prior ablation (``risk.gap_prior = False``), re-scored from the sigma-point
+#: records (exact: the policies do not react to the cost).
+FLAT_PRIOR = "flat_prior"
 #: The goal-direction variant (``risk.goal_direction``): the chord heading toward the
 #: pedestrian's goal direction estimated from its track (off by default).
 GOAL = "sigma_point_goal"
@@ -91,6 +95,7 @@ GOAL_MEAN_ONLY = "mean_only_goal"
 #: How the report names each row of the primary table.
 LABELS = {
     "mean_only": "mean only (zero crossing covariance)",
+    FLAT_PRIOR: "sigma points, flat gap prior (`risk.gap_prior = False`)",
     "constant_velocity": "constant velocity (tracker draws)",
     "sampled": "sampled straight motions (grown covariance, no Gaussian gap)",
     STATIC: "sigma points, static (no growth to arrival)",
@@ -108,6 +113,8 @@ OTHER_SCENARIOS = ("head_on", "random", "paper")
 #: Policies of the "stopping" part (default scenario, 0.1 rad).
 STOPPING_POLICIES = ("stand",)
 FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
+#: ``risk.gap_prior_std`` values of its fit (s; inf: a flat prior, ``risk.gap_prior = False``).
+FIT_PRIOR_STDS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, math.inf)
 #: ``estimator.tracker_speed_rate_std`` values of the tracker check (m/s/sqrt(s)).
 TRACKER_SPEED_NOISES = (0.02, 0.03, 0.04, 0.05, 0.1)
 #: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
@@ -242,7 +249,10 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
             pol: score(rolls[("primary", method, pol)], crossing=False)["probability"]
             for pol in PRIMARY_POLICIES}
         if method == "sigma_point":
-            forecasts["mean_only"] = (pooled, mean_only_risk(pooled, risk.sigma_floor))
+            forecasts["mean_only"] = (pooled, mean_only_risk(pooled, risk))
+            if risk.heading_nodes == 0:  # re-scoring needs the one-Gaussian gap
+                flat = rescored_risk(pooled, pooled["sigma"], math.inf)
+                res["primary"][FLAT_PRIOR] = score(pooled, flat, crossing=False)
             res["primary"]["mean_only"] = score(pooled, forecasts["mean_only"][1])
             res["primary"]["mean_only"]["crossing"] = crossing_score(pooled, zero_cov=True)
             res["primary"]["constant_velocity"] = score(
@@ -250,7 +260,7 @@ def run_study(cfg: StudyConfig, log=print) -> dict:
             res["primary"]["sampled"] = score(
                 pooled, sampled_risk(pooled, d, risk.horizon, accel, *walk), crossing=False)
         if method == GOAL:
-            forecasts[GOAL_MEAN_ONLY] = (pooled, mean_only_risk(pooled, risk.sigma_floor))
+            forecasts[GOAL_MEAN_ONLY] = (pooled, mean_only_risk(pooled, risk))
             res["primary"][GOAL_MEAN_ONLY] = score(pooled, forecasts[GOAL_MEAN_ONLY][1])
             res["primary"][GOAL_MEAN_ONLY]["crossing"] = crossing_score(pooled, zero_cov=True)
     for (part, method, key), r in rolls.items():
@@ -382,7 +392,26 @@ def fit_robot_heading_rate(episodes: int, workers: int, log=print) -> dict:
                          brier=s["probability"]["brier"], ece=s["probability"]["ece"]))
         log(f"  robot_heading_rate={rate:g}: NLL {rows[-1]['nll']:.4f}")
     best = min(rows, key=lambda r: r["nll"])
-    return {"seeds": [seeds[0], seeds[-1]], "rows": rows, "best": best["rate"]}
+    default = pooled_rolls[FIT_RATES.index(RiskConfig().robot_heading_rate)]
+    return {"seeds": [seeds[0], seeds[-1]], "rows": rows, "best": best["rate"],
+            "gap_prior": fit_gap_prior_std(default, log)}
+
+
+def fit_gap_prior_std(pooled, log=print) -> dict:
+    """Grid-fit ``risk.gap_prior_std`` (:data:`FIT_PRIOR_STDS`) by the Brier score on the
+    fit seeds' default rollouts ``pooled``, re-scoring their crossing rows
+    (:func:`.baselines.rescored_risk`; the crossing ellipse does not depend on it)."""
+    known = pooled["known"]
+    e = pooled["event"][known].astype(float)
+    rows = []
+    for sp in FIT_PRIOR_STDS:
+        p = rescored_risk(pooled, pooled["sigma"], sp)
+        s = summarize_probabilities(p[known], e)
+        rows.append(dict(prior_std=sp, brier=s["brier"], log_loss=s["log_loss"],
+                         ece=s["ece"], max_bin_gap=s["max_bin_gap"]))
+        log(f"  gap_prior_std={sp:g}: Brier {s['brier']:.5f}")
+    best = min(rows, key=lambda r: r["brier"])
+    return {"rows": rows, "best": best["prior_std"]}
 
 
 # ------------------------------------------------------------------------------- report
@@ -431,7 +460,7 @@ def tracker_speed_check(episodes: int, workers: int, log=print) -> list[dict]:
         known = r["known"]
         e = r["event"][known].astype(float)
         brier = float(np.mean((r["cost"][known] - e) ** 2))
-        base = float(np.mean((mean_only_risk(r, RiskConfig().sigma_floor)[known] - e) ** 2))
+        base = float(np.mean((mean_only_risk(r, RiskConfig())[known] - e) ** 2))
         rows.append(dict(speed_noise=q, z_std_walking=float(np.std(z[walking])),
                          z_std_standing=float(np.std(z[~walking])) if (~walking).any()
                          else math.nan, standing_share=float(np.mean(~walking)),
@@ -491,7 +520,8 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
                   "Wilson intervals, which treat steps as independent, understate it."]
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
-        m for m in (STATIC, "mean_only", "constant_velocity", "sampled", GOAL, NODES,
+        m for m in (STATIC, FLAT_PRIOR, "mean_only", "constant_velocity", "sampled", GOAL,
+                    NODES,
                     GOAL_NODES, GOAL_MEAN_ONLY) if m in res["primary"]]
     for name in order:
         lines.append(_prob_row(LABELS.get(name, name), res["primary"][name]))
@@ -543,6 +573,17 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
                          f" | {100 * r['coverage_2sigma']:.1f} | {r['brier']:.4f} | "
                          f"{r['ece']:.3f} |")
         lines += ["", f"Chosen: {fit['best']:g} (smallest NLL).", ""]
+    if fit and fit.get("gap_prior"):
+        lines += ["## Fit of `risk.gap_prior_std` (the same fit seeds and rollouts, "
+                  "default settings)", "",
+                  "The crossing rows re-scored with each prior std (inf: a flat prior; "
+                  "the crossing ellipse does not depend on it):", "",
+                  "| prior std (s) | Brier | log-loss | ECE | max bin gap |",
+                  "|---|---|---|---|---|"]
+        for r in fit["gap_prior"]["rows"]:
+            lines.append(f"| {r['prior_std']:g} | {r['brier']:.5f} | {r['log_loss']:.4f} | "
+                         f"{r['ece']:.3f} | {r['max_bin_gap']:.3f} |")
+        lines += ["", f"Chosen: {fit['gap_prior']['best']:g} (smallest Brier).", ""]
     if fit and fit.get("tracker"):
         lines += ["## The tracker's speed variance (fit seeds, a diagnostic)", "",
                   "Std of the tracked speed's z-score (1 = an honest variance) where the "

@@ -11,6 +11,8 @@ from .risk import (
     conflict_risk,
     conflict_risk_batch,
     event_known,
+    gap_posterior,
+    gap_posterior_batch,
     goal_window_factor,
     goal_window_factor_batch,
     halted_robot,
@@ -41,6 +43,7 @@ __all__ = ["ConflictRisk", "CostPenaltyReward", "RiskConfig", "SafetyGymnasiumWr
            "SafetyShield", "VectorCostPenaltyReward", "VectorSafetyShield", "arrival_risk",
            "arrival_risk_batch", "conflict_event", "conflict_probability",
            "conflict_probability_batch", "conflict_risk", "conflict_risk_batch", "event_known",
-           "goal_window_factor", "goal_window_factor_batch", "halted_robot",
-           "halted_robot_batch", "passing_risk", "passing_risk_batch", "robot_arrival",
-           "robot_arrival_batch", "robot_path_end", "robot_path_end_batch"]
+           "gap_posterior", "gap_posterior_batch", "goal_window_factor",
+           "goal_window_factor_batch", "halted_robot", "halted_robot_batch", "passing_risk",
+           "passing_risk_batch", "robot_arrival", "robot_arrival_batch", "robot_path_end",
+           "robot_path_end_batch"]

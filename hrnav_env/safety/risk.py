@@ -34,7 +34,30 @@ of the inputs' uncertainty propagated **to the time of arrival**
 (:mod:`hrnav_env.perception.arrival`: the paper's moving case, Table 3, recomputed every
 step), and ``var(v_H)`` the tracker's speed variance. The risk is
 
-    risk = P(|dt| < w) = Phi((w - mu) / sigma) - Phi((-w - mu) / sigma)   in [0, 1].
+    risk = P(|dt| < w) = Phi((w - m) / s) - Phi((-w - m) / s)   in [0, 1],
+
+with ``(m, s)`` the gap's posterior under a prior over encounters (next paragraph).
+
+The prior over arrival-time gaps
+--------------------------------
+``N(mu, sigma^2)`` is what the tracked state says about the gap with nothing known
+beforehand: a flat prior over the pedestrian's timing. Encounters on a shared floor are
+not spread that way -- people cross the robot's path near the time it gets there far
+more often than a flat prior allows (in the default scenario by design: a conflict's gap
+is uniform in ``+-max_gap``). With a flat prior the forecast regresses too little to that
+population, and it under-predicts by 0.04-0.13 in every middle reliability bin, mostly in
+an episode's first two seconds, where ``sigma`` is largest (docs/calibration/report.md).
+A Gaussian prior ``dt ~ N(0, s_p^2)`` (``RiskConfig.gap_prior_std``) combined with the
+tracked gap as its likelihood gives the conjugate posterior (:func:`gap_posterior`)
+
+    m = k mu,   s^2 = k sigma^2,   k = s_p^2 / (s_p^2 + sigma^2),
+
+which shrinks an uncertain timing towards a conflict and leaves a sure one (``sigma <<
+s_p``) as it is: the crossing covariance decides how far the prior pulls. ``s_p`` is
+fitted on the calibration-fit seeds (``python -m hrnav_env.calibration --fit``);
+``RiskConfig.gap_prior = False`` gives back the flat prior (``k = 1``, bit for bit). The
+prior acts on the crossing's arrival-time gap only; the closest-approach fallback keeps
+its flat prior.
 
 Where this gives no answer -- a pedestrian who stands, paths within ``parallel_sin`` of
 parallel (head-on, or walking along the robot's path), a crossing behind an agent
@@ -120,6 +143,16 @@ class RiskConfig:
         :func:`conflict_risk` (no growth), and the node risks are averaged with the
         quadrature weights. The crossing the robot observes stays the grown estimate.
         ``n`` times the risk's cost per step; the calibration report scores 7 nodes.
+        Each node's gap gets the prior of ``gap_prior_std`` (a per-node posterior).
+    gap_prior : bool
+        Score the arrival-time gap's posterior under a prior over encounters (module
+        docstring, "The prior over arrival-time gaps"). False gives the flat prior: the
+        tracked gap alone, the model before stop 20, bit for bit. Default True.
+    gap_prior_std : float
+        Std ``s_p`` of that prior [s], in [0.1, 1000]. Default 2.0, fitted on
+        calibration-fit seeds only (``python -m hrnav_env.calibration --fit``; the fit's
+        table is in docs/calibration/report.md). It describes the encounters of the
+        default scenario; refit it for another population of encounters.
     """
 
     margin: float = 0.2
@@ -131,6 +164,8 @@ class RiskConfig:
     grow_to_arrival: bool = True
     goal_direction: bool = False
     heading_nodes: int = 0
+    gap_prior: bool = True
+    gap_prior_std: float = 2.0
 
     def __post_init__(self):
         check_real(self.margin, "risk.margin", 0.0, 5.0, unit="m")
@@ -150,6 +185,15 @@ class RiskConfig:
             raise ValueError("risk.heading_nodes must be 0 (off) or an integer in [2, 21]; "
                              "got 1")
         object.__setattr__(self, "heading_nodes", nodes)
+        object.__setattr__(self, "gap_prior", check_flag(self.gap_prior, "risk.gap_prior"))
+        object.__setattr__(self, "gap_prior_std", check_real(
+            self.gap_prior_std, "risk.gap_prior_std", 0.1, 1000.0, unit="s"))
+
+    @property
+    def prior_std(self) -> float:
+        """The prior's std for :func:`gap_posterior`: ``gap_prior_std`` with the prior on,
+        ``math.inf`` (a flat prior) without it."""
+        return self.gap_prior_std if self.gap_prior else math.inf
         if self.goal_direction and not self.grow_to_arrival:
             raise ValueError("risk.goal_direction needs risk.grow_to_arrival=True (the "
                              "goal estimate acts through the growth to the arrival time)")
@@ -215,6 +259,18 @@ def conflict_probability(mu: float, sigma: float, window: float) -> float:
     return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
 
 
+def gap_posterior(mu: float, sigma: float, prior_std: float) -> tuple[float, float]:
+    """Posterior mean and std (s) of the arrival-time gap: the tracked gap ``N(mu,
+    sigma^2)`` as the likelihood, ``N(0, prior_std^2)`` as the prior (module docstring):
+    ``(k mu, sqrt(k) sigma)``, ``k = prior_std^2 / (prior_std^2 + sigma^2)``. An infinite
+    ``prior_std`` returns ``(mu, sigma)`` unchanged."""
+    if prior_std == math.inf:
+        return mu, sigma
+    p2 = prior_std * prior_std
+    k = p2 / (p2 + sigma * sigma)
+    return k * mu, math.sqrt(k) * sigma
+
+
 def robot_path_end(phi: float, x: float, y: float, goal_x: float, goal_y: float,
                    goal_tolerance: float, trig=None) -> float:
     """How far (m) the robot drives along its heading ``phi`` from ``(x, y)`` before its
@@ -277,7 +333,8 @@ def _arrival(
     # |v_R u_R - v_H u_H| / (v_R v_H) = |u_R / v_H - u_H / v_R| has the norm of ``a``
     # (both squared are 1/v_R^2 + 1/v_H^2 - 2 cos(theta) / (v_R v_H)): the exact window
     w = d * window_scale * math.hypot(ax, ay) / abs(sin_a)
-    return ConflictRisk(conflict_probability(mu, sigma, w), mu, sigma, w, var_c, var_v,
+    m, s = gap_posterior(mu, sigma, cfg.prior_std)
+    return ConflictRisk(conflict_probability(m, s, w), mu, sigma, w, var_c, var_v,
                         t_r, t_h, vr, True)
 
 
@@ -554,6 +611,15 @@ def conflict_probability_batch(mu, sigma, window) -> np.ndarray:
     return np.clip(0.5 * (hi - lo), 0.0, 1.0)
 
 
+def gap_posterior_batch(mu, sigma, prior_std: float):
+    """:func:`gap_posterior` elementwise (``mu``, ``sigma`` arrays, one ``prior_std``)."""
+    if prior_std == math.inf:
+        return mu, sigma
+    p2 = prior_std * prior_std
+    k = p2 / (p2 + sigma * sigma)
+    return k * mu, np.sqrt(k) * sigma
+
+
 def _risk_of(applies: np.ndarray, mu, sigma, window) -> np.ndarray:
     """The conflict probability where ``applies``, 0 elsewhere (erf only where needed)."""
     risk = np.zeros(applies.shape)
@@ -619,7 +685,8 @@ def _arrival_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, 
     mu = t_r - t_h
     with np.errstate(divide="ignore", invalid="ignore"):  # parallel rows do not apply
         w = d * window_scale * np.hypot(ax, ay) / np.abs(sin_a)
-    risk = _risk_of(applies, mu, sigma, w)
+    m, s = gap_posterior_batch(mu, sigma, cfg.prior_std)
+    risk = _risk_of(applies, m, s, w)
     return _masked(applies, risk, (mu, sigma, w, var_c, var_v, t_r, t_h, vr), False), ~applies
 
 
