@@ -77,6 +77,38 @@ def test_recorded_cost_is_the_risk_model_of_the_recorded_estimate(default_rollou
     assert len(idx) > 50
 
 
+def test_rescoring_the_records_gives_the_env_cost_with_and_without_the_gap_prior(
+        default_rollouts):
+    # the fit of risk.gap_prior_std and the flat-prior row re-score recorded steps instead
+    # of rolling out again; that is exact only if the re-scored cost is the env's own
+    from hrnav_env.calibration.baselines import rescored_risk
+    from hrnav_env.safety import RiskConfig
+
+    r, _ = default_rollouts
+    again = rescored_risk(r, r["sigma"], RiskConfig().prior_std)
+    np.testing.assert_allclose(again, r["cost"], rtol=0, atol=1e-12)
+    seeds = range(TEST_SEED_START, TEST_SEED_START + 8)
+    flat = rollout(Condition("crossing", 0.1, "go_to_goal"), "sigma_point", seeds,
+                   env_kwargs={"risk": {"gap_prior": False}})
+    prior = rollout(Condition("crossing", 0.1, "go_to_goal"), "sigma_point", seeds)
+    # a non-reactive policy: the same trajectories, only the cost differs
+    np.testing.assert_array_equal(flat["robot_x"], prior["robot_x"])
+    np.testing.assert_allclose(rescored_risk(prior, prior["sigma"], np.inf), flat["cost"],
+                               rtol=0, atol=1e-12)
+    crossing = prior["applies"] & ~prior["passing"]
+    assert np.abs(prior["cost"] - flat["cost"])[crossing].max() > 0.05
+
+
+def test_the_gap_prior_fit_prefers_a_finite_prior_on_fixed_seeds(default_rollouts):
+    from hrnav_env.calibration.report import FIT_PRIOR_STDS, fit_gap_prior_std
+
+    fit = fit_gap_prior_std(default_rollouts[0], log=lambda *a: None)
+    brier = {row["prior_std"]: row["brier"] for row in fit["rows"]}
+    assert set(brier) == set(FIT_PRIOR_STDS)
+    assert np.isfinite(fit["best"]) and brier[fit["best"]] == min(brier.values())
+    assert brier[fit["best"]] < 0.99 * brier[np.inf]
+
+
 def test_cli_quick_run_writes_the_report(tmp_path):
     out = tmp_path / "cal"
     assert main(["--episodes", "3", "--quick", "--methods", "linearization,sigma_point",

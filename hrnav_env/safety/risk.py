@@ -188,15 +188,15 @@ class RiskConfig:
         object.__setattr__(self, "gap_prior", check_flag(self.gap_prior, "risk.gap_prior"))
         object.__setattr__(self, "gap_prior_std", check_real(
             self.gap_prior_std, "risk.gap_prior_std", 0.1, 1000.0, unit="s"))
+        if self.goal_direction and not self.grow_to_arrival:
+            raise ValueError("risk.goal_direction needs risk.grow_to_arrival=True (the "
+                             "goal estimate acts through the growth to the arrival time)")
 
     @property
     def prior_std(self) -> float:
         """The prior's std for :func:`gap_posterior`: ``gap_prior_std`` with the prior on,
         ``math.inf`` (a flat prior) without it."""
         return self.gap_prior_std if self.gap_prior else math.inf
-        if self.goal_direction and not self.grow_to_arrival:
-            raise ValueError("risk.goal_direction needs risk.grow_to_arrival=True (the "
-                             "goal estimate acts through the growth to the arrival time)")
 
 
 class ConflictRisk(NamedTuple):
