@@ -379,8 +379,10 @@ def _fit_sweep(episodes: int, workers: int, settings: list[dict]):
     return seeds, [_pool(rolls[i * n:(i + 1) * n]) for i in range(len(settings))]
 
 
-def fit_robot_heading_rate(episodes: int, workers: int, log=print) -> dict:
-    """Grid-fit ``risk.robot_heading_rate`` on the fit seeds by the crossing NLL."""
+def fit_risk_parameters(episodes: int, workers: int, log=print) -> dict:
+    """Grid-fit the risk model's free parameters on the fit seeds: ``risk.robot_heading_rate``
+    by the crossing NLL (``rows``, ``best``), then ``risk.gap_prior_std`` by the Brier score
+    on the default rate's rollouts (``gap_prior``, :func:`fit_gap_prior_std`)."""
     seeds, pooled_rolls = _fit_sweep(
         episodes, workers, [{"risk": {"robot_heading_rate": rate}} for rate in FIT_RATES])
     rows = []
@@ -521,8 +523,7 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
     lines += ["", "## Primary set, by method and baseline", "", _HEAD]
     order = [m for m in res["primary"] if m in METHODS] + [
         m for m in (STATIC, FLAT_PRIOR, "mean_only", "constant_velocity", "sampled", GOAL,
-                    NODES,
-                    GOAL_NODES, GOAL_MEAN_ONLY) if m in res["primary"]]
+                    NODES, GOAL_NODES, GOAL_MEAN_ONLY) if m in res["primary"]]
     for name in order:
         lines.append(_prob_row(LABELS.get(name, name), res["primary"][name]))
     ratios = [f"{LABELS.get(k, k)} {_f(v['brier'], 4)}, {_f(v['ratio'], 3)} "
@@ -660,7 +661,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     fit = None
     if args.fit:
-        fit = fit_robot_heading_rate(args.episodes, args.workers)
+        fit = fit_risk_parameters(args.episodes, args.workers)
         fit["tracker"] = tracker_speed_check(args.episodes, args.workers)
     res = run_study(cfg)
     out.mkdir(parents=True, exist_ok=True)  # again: the run takes minutes

@@ -41,12 +41,12 @@ with ``(m, s)`` the gap's posterior under a prior over encounters (next paragrap
 The prior over arrival-time gaps
 --------------------------------
 ``N(mu, sigma^2)`` is what the tracked state says about the gap with nothing known
-beforehand: a flat prior over the pedestrian's timing. Encounters on a shared floor are
-not spread that way -- people cross the robot's path near the time it gets there far
-more often than a flat prior allows (in the default scenario by design: a conflict's gap
-is uniform in ``+-max_gap``). With a flat prior the forecast regresses too little to that
-population, and it under-predicts by 0.04-0.13 in every middle reliability bin, mostly in
-an episode's first two seconds, where ``sigma`` is largest (docs/calibration/report.md).
+beforehand: a flat prior over the pedestrian's timing. The encounters of the default
+scenario are not spread that way: 80 % of its episodes are drawn as conflicts, with a gap
+uniform in ``+-max_gap`` (2 s). With a flat prior the forecast ignores that population
+(no regression to its mean), and it under-predicted by 0.04-0.13 in every middle
+reliability bin, mostly in an episode's first two seconds, where ``sigma`` is largest
+(README, Calibration).
 A Gaussian prior ``dt ~ N(0, s_p^2)`` (``RiskConfig.gap_prior_std``) combined with the
 tracked gap as its likelihood gives the conjugate posterior (:func:`gap_posterior`)
 
