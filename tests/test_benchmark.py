@@ -246,12 +246,39 @@ def test_resume_refuses_a_model_trained_with_other_settings_and_reevaluates_a_ne
     assert again["settings"]["model_sha256"] == hashlib.sha256(other.read_bytes()).hexdigest()
 
     # ppo.yaml changed since the model was trained: refused with the folder named, exit 1
-    section = json.loads((vdir / runner.SECTION_FILE).read_text())
+    original = (vdir / runner.SECTION_FILE).read_text()
+    section = json.loads(original)
     section["learning_rate"] = 0.123
     (vdir / runner.SECTION_FILE).write_text(json.dumps(section))
     code, stdout, err = run_cli(argv, capsys)
     assert code == 1
     assert "other PPO settings" in stdout + err and "learning_rate" in stdout + err
+
+    # the same ppo.yaml, but the env's defaults changed since the model was trained (as
+    # risk.gap_prior did at stop 20): refused too, naming the env config
+    section = json.loads(original)
+    section["resolved_env"]["risk"]["gap_prior"] = False
+    (vdir / runner.SECTION_FILE).write_text(json.dumps(section))
+    code, stdout, err = run_cli(argv, capsys)
+    assert code == 1 and "another env config" in stdout + err, stdout + err
+
+
+def test_a_trial_evaluated_on_another_env_config_is_evaluated_again(capsys, tmp_path):
+    out = tmp_path / "bench"
+    argv = ["--envs", "HRCrossing-v0", "--variants", "goto", "--seeds", "1", "--episodes",
+            "2", "--no-plots", "--out", str(out)]
+    assert run_cli(argv, capsys)[0] == 0
+    trial = runner.trial_path(out, "HRCrossing-v0", "goto", 0)
+    rec = json.loads(trial.read_text())
+    assert rec["settings"]["resolved_env"]["risk"]["gap_prior"] is True
+    code, stdout, _ = run_cli(argv, capsys)
+    assert code == 0 and "1 done already" in stdout, stdout
+    # a trial recorded under other env defaults (here: the flat prior) is not reused
+    rec["settings"]["resolved_env"]["risk"]["gap_prior"] = False
+    trial.write_text(json.dumps(rec))
+    code, stdout, _ = run_cli(argv, capsys)
+    assert code == 0 and "0 done already" in stdout, stdout
+    assert json.loads(trial.read_text())["settings"]["resolved_env"]["risk"]["gap_prior"]
 
 
 def _children(pid: int) -> list[int]:

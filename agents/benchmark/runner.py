@@ -16,7 +16,8 @@ A *trial* is (env, variant, seed index ``k``). Its work comes in two kinds of jo
   evaluated per seed too, on that seed's episodes (their spread is the episode draw only).
   The result goes to ``<out>/trials/<env>/<variant>/seed<k>.json`` (its ``metrics``, and
   ``reliability``: the cost's binned reliability summary over the trial's steps,
-  :func:`agents.metrics.reliability_bins`); a rerun with the same settings skips it.
+  :func:`agents.metrics.reliability_bins`); a rerun with the same settings and the same
+  resolved env config (:func:`resolved_env`: every default filled in) skips it.
 
 All training jobs run before the evaluation jobs, so two trials never train the same model
 at once. ``local`` runs the jobs in this process (``workers=1``) or in a spawned process
@@ -127,13 +128,28 @@ def plan(out: Path, envs, variants, seeds: int, episodes: int, timesteps: dict,
     return list(train_jobs.values()), eval_jobs, skipped
 
 
+def resolved_env(env_id: str, env_kwargs: dict) -> dict:
+    """The env's whole config for ``env_kwargs`` (every default filled in), as JSON: what a
+    trial or a model really ran on. A changed default (stop 20's ``risk.gap_prior``) then
+    shows as a changed record, where the kwargs alone stay ``{}``."""
+    from ..ppo import check_env_kwargs
+
+    return json.loads(json.dumps(check_env_kwargs(env_kwargs, env_id)))
+
+
 def _fingerprint(job: dict) -> dict:
-    """What a finished trial's result must match to be reused: its settings and, for a
-    learned variant, the SHA-256 of the model file it evaluated (a retrained model is
-    evaluated again)."""
+    """What a finished trial's result must match to be reused: its settings, the env's
+    resolved config (:func:`resolved_env`) and, for a learned variant, the SHA-256 of the
+    model file it evaluated (a retrained model is evaluated again)."""
+    from ..ppo import TrainingError
+
     keys = ("env_id", "variant", "seed", "episodes", "seed_start", "shield", "env_kwargs",
             "timesteps", "train_seed")
     out = {k: job.get(k) for k in keys}
+    try:
+        out["resolved_env"] = resolved_env(job["env_id"], job.get("env_kwargs") or {})
+    except TrainingError:  # options the env refuses: the trial fails when it runs
+        out["resolved_env"] = None
     if job.get("model_path"):
         model = Path(job["model_path"])
         out["model_sha256"] = (hashlib.sha256(model.read_bytes()).hexdigest()
@@ -156,10 +172,18 @@ def finished(job: dict) -> dict | None:
     return rec
 
 
-#: The training section a model folder was (or is being) trained with, written into it
-#: before training starts: a resumed benchmark refuses to reuse or continue a model that
-#: ``ppo.yaml`` has since changed under it.
+#: The training section a model folder was (or is being) trained with, and the env's
+#: resolved config under ``"resolved_env"``, written into it before training starts: a
+#: resumed benchmark refuses to reuse or continue a model that ``ppo.yaml`` or the env's
+#: defaults have since changed under it.
 SECTION_FILE = "benchmark_section.json"
+
+
+def _training_record(job: dict) -> dict:
+    """What a training job's model folder records (:data:`SECTION_FILE`)."""
+    section = plain(job["section"])
+    return {**section, "resolved_env": resolved_env(job["env_id"],
+                                                    section.get("env_kwargs") or {})}
 
 
 def _recorded_section(job: dict):
@@ -183,15 +207,20 @@ def check_section(job: dict) -> None:
     from ..ppo import TrainingError
 
     vdir = Path(job["run_dir"]) / job["train"]
-    want = plain(job["section"])
+    want = _training_record(job)
     have = _recorded_section(job)
     if have is not None:
         if have != want:
             keys = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            if keys == ["resolved_env"]:
+                what = ("with another env config than the env's now (its defaults changed, "
+                        "or the record predates recording them: stop 20)")
+            else:
+                what = f"with other PPO settings than ppo.yaml's now (they differ in "\
+                       f"{', '.join(keys)})"
             raise TrainingError(
-                f"the model in {vdir} was trained with other PPO settings than ppo.yaml's "
-                f"now (they differ in {', '.join(keys)}); delete that folder to retrain it, "
-                "or benchmark into another --out")
+                f"the model in {vdir} was trained {what}; delete that folder to retrain "
+                "it, or benchmark into another --out")
         return
     vdir.mkdir(parents=True, exist_ok=True)
     (vdir / SECTION_FILE).write_text(json.dumps(want, indent=1))
@@ -209,7 +238,7 @@ def model_done(job: dict) -> bool:
         return False
     return bool(st and st.get("completed") and int(st["num_timesteps"]) >= job["timesteps"]
                 and (vdir / "model.zip").exists()
-                and (recorded is None or recorded == plain(job["section"])))
+                and (recorded is None or recorded == _training_record(job)))
 
 
 def _quiet(msg: str) -> None:
