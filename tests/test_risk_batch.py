@@ -85,6 +85,9 @@ def test_gap_posterior_batch_equals_scalar():
         m, s = gap_posterior_batch(mu, sigma, sp)
         _close(m, ref[:, 0], "m")
         _close(s, ref[:, 1], "s")
+        w = np.linspace(0.1, 3.0, M)
+        p = [conflict_probability(a, b, c, sp) for a, b, c in zip(mu, sigma, w, strict=True)]
+        _close(conflict_probability_batch(mu, sigma, w, sp), p, "p")
 
 
 def test_conflict_probability_batch_equals_scalar():

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..perception.arrival import ou_chord_variance_batch
-from ..safety.risk import RiskConfig, conflict_probability_batch, gap_posterior_batch
+from ..safety.risk import RiskConfig, conflict_probability_batch
 
 
 def _tracker_draws(r, sl: slice, rng, n_draws: int, heading_growth=None):
@@ -55,21 +55,21 @@ def mean_only_risk(r, risk: RiskConfig) -> np.ndarray:
     covariance to drop and keep the model's own risk.
     """
     sigma = np.sqrt(r["var_speed"] + risk.sigma_floor * risk.sigma_floor)
-    return rescored_risk(r, sigma, risk.prior_std, keep_passing=True)
+    return rescored_risk(r, sigma, risk.prior_std)
 
 
-def rescored_risk(r, sigma, prior_std: float, keep_passing: bool = True) -> np.ndarray:
+def rescored_risk(r, sigma, prior_std: float) -> np.ndarray:
     """The recorded risk re-scored with another arrival-time-gap std ``sigma`` (per step)
     or prior ``prior_std`` (:func:`hrnav_env.safety.risk.gap_posterior`): the crossing
     rows get ``P(|dt| < w)`` from the recorded ``mu`` and ``window``; the passing rows keep
-    the recorded risk (``keep_passing``, else 0) and the others are 0. Exact for the
-    records of the default, Gaussian-gap risk (``risk.heading_nodes = 0``): the policies
-    are non-reactive, so a different cost changes no trajectory."""
+    the recorded risk and the others are 0. Exact for the records of the default,
+    Gaussian-gap risk (``risk.heading_nodes = 0``): the policies are non-reactive, so a
+    different cost changes no trajectory."""
     crossing = r["applies"] & ~r["passing"]
-    out = np.where(r["passing"], r["cost"], 0.0) if keep_passing else np.zeros(len(crossing))
+    out = np.where(r["passing"], r["cost"], 0.0)
     sigma = np.broadcast_to(sigma, crossing.shape)[crossing]
-    out[crossing] = conflict_probability_batch(
-        *gap_posterior_batch(r["mu"][crossing], sigma, prior_std), r["window"][crossing])
+    out[crossing] = conflict_probability_batch(r["mu"][crossing], sigma,
+                                               r["window"][crossing], prior_std)
     return out
 
 

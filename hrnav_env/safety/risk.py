@@ -252,8 +252,13 @@ def robot_arrival(s: float, v0: float, v_cmd: float, accel: float,
     return (v0 - v) / accel, v
 
 
-def conflict_probability(mu: float, sigma: float, window: float) -> float:
-    """``P(|dt| < window)`` for ``dt ~ N(mu, sigma^2)``, ``sigma > 0`` (module docstring)."""
+def conflict_probability(mu: float, sigma: float, window: float,
+                         prior_std: float = math.inf) -> float:
+    """``P(|dt| < window)`` for ``dt ~ N(mu, sigma^2)``, ``sigma > 0`` (module docstring);
+    with a finite ``prior_std``, for ``dt`` from the gap's posterior under that prior
+    (:func:`gap_posterior`)."""
+    if prior_std != math.inf:
+        mu, sigma = gap_posterior(mu, sigma, prior_std)
     k = _SQRT1_2 / sigma
     p = 0.5 * (math.erf((window - mu) * k) - math.erf((-window - mu) * k))
     return 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
@@ -333,8 +338,8 @@ def _arrival(
     # |v_R u_R - v_H u_H| / (v_R v_H) = |u_R / v_H - u_H / v_R| has the norm of ``a``
     # (both squared are 1/v_R^2 + 1/v_H^2 - 2 cos(theta) / (v_R v_H)): the exact window
     w = d * window_scale * math.hypot(ax, ay) / abs(sin_a)
-    m, s = gap_posterior(mu, sigma, cfg.prior_std)
-    return ConflictRisk(conflict_probability(m, s, w), mu, sigma, w, var_c, var_v,
+    return ConflictRisk(conflict_probability(mu, sigma, w, cfg.prior_std), mu, sigma, w,
+                        var_c, var_v,
                         t_r, t_h, vr, True)
 
 
@@ -602,9 +607,10 @@ def robot_arrival_batch(s, v0, v_cmd, accel: float, v_min: float):
     return t, v
 
 
-def conflict_probability_batch(mu, sigma, window) -> np.ndarray:
-    """:func:`conflict_probability` elementwise (``sigma > 0``)."""
+def conflict_probability_batch(mu, sigma, window, prior_std: float = math.inf) -> np.ndarray:
+    """:func:`conflict_probability` elementwise (``sigma > 0``; one ``prior_std``)."""
     mu, sigma, window = _f64(mu, sigma, window)
+    mu, sigma = gap_posterior_batch(mu, sigma, prior_std)
     k = _SQRT1_2 / sigma
     hi = _erf((window - mu) * k)
     lo = _erf((-window - mu) * k)
@@ -620,12 +626,14 @@ def gap_posterior_batch(mu, sigma, prior_std: float):
     return k * mu, np.sqrt(k) * sigma
 
 
-def _risk_of(applies: np.ndarray, mu, sigma, window) -> np.ndarray:
-    """The conflict probability where ``applies``, 0 elsewhere (erf only where needed)."""
+def _risk_of(applies: np.ndarray, mu, sigma, window, prior_std: float = math.inf
+             ) -> np.ndarray:
+    """The conflict probability where ``applies``, 0 elsewhere (erf, and the prior's
+    posterior, only where needed)."""
     risk = np.zeros(applies.shape)
     if applies.any():
         risk[applies] = conflict_probability_batch(mu[applies], sigma[applies],
-                                                   window[applies])
+                                                   window[applies], prior_std)
     return risk
 
 
@@ -685,8 +693,7 @@ def _arrival_batch(xc, yc, cov_xx, cov_xy, cov_yy, phi_robot, x_robot, y_robot, 
     mu = t_r - t_h
     with np.errstate(divide="ignore", invalid="ignore"):  # parallel rows do not apply
         w = d * window_scale * np.hypot(ax, ay) / np.abs(sin_a)
-    m, s = gap_posterior_batch(mu, sigma, cfg.prior_std)
-    risk = _risk_of(applies, m, s, w)
+    risk = _risk_of(applies, mu, sigma, w, cfg.prior_std)
     return _masked(applies, risk, (mu, sigma, w, var_c, var_v, t_r, t_h, vr), False), ~applies
 
 
