@@ -2,6 +2,7 @@
 
 import itertools
 import json
+import math
 
 import numpy as np
 import pytest
@@ -265,13 +266,32 @@ def test_sampled_risk_spreads_with_the_grown_heading_variance():
     assert p == pytest.approx(hits / 4000, abs=0.03)
 
 
-def test_tracker_speed_check_sees_a_larger_process_noise_report_a_larger_variance():
-    from hrnav_env.calibration.report import TRACKER_SPEED_NOISES, tracker_speed_check
+def test_tracker_speed_fit_sees_a_larger_process_noise_report_a_larger_variance():
+    from hrnav_env.calibration.report import TRACKER_SPEED_NOISES, fit_tracker_speed_noise
 
-    rows = tracker_speed_check(4, 1, log=lambda *_: None)
+    fit = fit_tracker_speed_noise(4, 1, log=lambda *_: None)
+    rows = fit["rows"]
     assert [r["speed_noise"] for r in rows] == list(TRACKER_SPEED_NOISES)
-    z = [r["z_std_walking"] for r in rows]
     # the same trajectories (the tracker does not steer the policies) scored by ever wider
     # reported variances: the z-scores shrink
-    assert all(a > b for a, b in itertools.pairwise(z)), z
+    for key in ("z_std_used", "z_std_walking"):
+        z = [r[key] for r in rows]
+        assert all(a > b for a, b in itertools.pairwise(z)), (key, z)
     assert all(0 < r["ratio"] < 1.5 and 0 < r["standing_share"] < 1 for r in rows)
+    assert fit["best"] == min(rows, key=lambda r: r["nll_used"])["speed_noise"]
+
+
+def test_speed_scores_are_honest_for_an_honest_variance():
+    from hrnav_env.calibration.metrics import speed_scores
+
+    rng = np.random.default_rng(5)
+    sd = rng.uniform(0.02, 0.2, 40_000)
+    v = rng.uniform(0.5, 1.5, sd.size)
+    v_hat = v + sd * rng.standard_normal(sd.size)
+    s = speed_scores(v_hat, sd**2, v)
+    assert s["z_std"] == pytest.approx(1.0, abs=0.02) and s["n"] == sd.size
+    # the NLL is a proper score: a variance too small or too large by 2x scores worse
+    assert s["nll"] < speed_scores(v_hat, 0.25 * sd**2, v)["nll"]
+    assert s["nll"] < speed_scores(v_hat, 4.0 * sd**2, v)["nll"]
+    assert speed_scores(v_hat, 4.0 * sd**2, v)["z_std"] == pytest.approx(0.5, abs=0.01)
+    assert math.isnan(speed_scores([], [], [])["z_std"])

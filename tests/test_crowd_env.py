@@ -11,9 +11,15 @@ from gymnasium.vector import AutoresetMode
 import hrnav_env
 from hrnav_env.calibration.study import policy_action
 from hrnav_env.envs import HRCrossingVectorEnv, HRCrowdEnv, HRCrowdVectorEnv
+from hrnav_env.envs.config import EstimatorConfig, HRCrowdConfig
 from hrnav_env.envs.crowd import at_least_one, crowd_observation_names
 from hrnav_env.envs.observation import observation_names
 from hrnav_env.safety import SafetyShield, VectorSafetyShield
+
+#: HRCrossing-v0's tracker speed walk, for a one-pedestrian crowd compared with HRCrossing-v0
+#: (HRCrowd-v0's own default is fitted to a crowd whose pedestrians change speed).
+CROSSING_TRACKER = {"estimator": {"tracker_speed_rate_std":
+                                  EstimatorConfig().tracker_speed_rate_std}}
 
 SLOT = 16  # mask + 4 pedestrian + 7 crossing + 4 uncertainty entries
 
@@ -175,9 +181,12 @@ def test_disabled_autoreset_needs_a_reset():
 
 
 def test_one_pedestrian_crowd_is_hrcrossing():
-    """n_peds = 1: the same episodes, costs and per-pedestrian entries as HRCrossing-v0."""
+    """n_peds = 1: the same episodes, costs and per-pedestrian entries as HRCrossing-v0
+    (with HRCrossing-v0's tracker: HRCrowd-v0's default speed walk is fitted to a crowd)."""
     n = 4
-    crowd = HRCrowdVectorEnv(n, n_peds=1, scenario="crossing")
+    assert (HRCrowdConfig().estimator.tracker_speed_rate_std
+            != CROSSING_TRACKER["estimator"]["tracker_speed_rate_std"])
+    crowd = HRCrowdVectorEnv(n, n_peds=1, scenario="crossing", **CROSSING_TRACKER)
     cross = HRCrossingVectorEnv(n)
     oc, _ = crowd.reset(seed=7)
     ox, _ = cross.reset(seed=7)
@@ -265,7 +274,7 @@ def test_riskiest_pedestrian_view_is_hrcrossings_observation(kw):
 
     cols = riskiest_pedestrian_columns(*(kw.get(k, True) for k in
                                          ("observe_crossing", "crossing_covariance")))
-    crowd = HRCrowdVectorEnv(3, n_peds=1, scenario="crossing", **kw)
+    crowd = HRCrowdVectorEnv(3, n_peds=1, scenario="crossing", **kw, **CROSSING_TRACKER)
     cross = HRCrossingVectorEnv(3, **kw)
     oc, _ = crowd.reset(seed=9)
     ox, _ = cross.reset(seed=9)

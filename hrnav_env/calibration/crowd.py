@@ -33,8 +33,11 @@ import numpy as np
 
 from ..cli import check_output_dir, jsonable
 from ..safety.risk import conflict_event, event_known
-from .metrics import summarize_probabilities
-from .study import POLICIES, TEST_SEED_START, scheduled_action
+from .metrics import speed_scores, summarize_probabilities
+from .study import FIT_SEED_START, POLICIES, TEST_SEED_START, scheduled_action
+
+#: ``estimator.tracker_speed_rate_std`` values of the crowd's fit (m/s/sqrt(s)).
+TRACKER_SPEED_NOISES = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4)
 
 #: Which predictions are scored against which event (module docstring).
 SCORES = ("combined", "max", "per_pedestrian")
@@ -45,7 +48,8 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
     """Roll out ``episodes`` HRCrowd-v0 episodes (seeds ``seed_start + i``); per kept step:
     ``cost`` (N,), ``risk`` (N, K), ``event`` (N, K) per pedestrian, ``known`` (N, K)
     whether that pedestrian's event is known (not censored by the episode's end),
-    ``episode`` (N,)."""
+    ``episode`` (N,), and the tracker's speed ``speed`` with its variance ``speed_var``
+    against the true ``true_speed`` (N, K; 0 once a pedestrian stands at its goal)."""
     import gymnasium as gym
 
     if policy not in POLICIES:
@@ -57,12 +61,13 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
     margin, horizon = cfg.risk.margin, cfg.risk.horizon
     window = math.ceil(horizon / base.control_dt)
     pad = np.zeros(4, np.float32)  # policy_action reads the goal bearing (entries 1-2) only
-    rows = {"cost": [], "risk": [], "event": [], "known": [], "episode": []}
+    rows = {"cost": [], "risk": [], "event": [], "known": [], "episode": [], "speed": [],
+            "speed_var": [], "true_speed": []}
     collisions = 0
     for ep in range(episodes):
         obs, info = env.reset(seed=seed_start + ep)
         gaps = [info["pedestrians"]["separation"]]
-        costs, risks = [], []
+        costs, risks, speeds = [], [], []
         terminated = truncated = False
         while not (terminated or truncated):
             a = scheduled_action(pol, np.concatenate([obs[:5], pad]),
@@ -70,6 +75,8 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
             obs, _, terminated, truncated, info = env.step(a)
             costs.append(info["cost"])
             risks.append(info["pedestrians"]["risk"])
+            peds = info["pedestrians"]
+            speeds.append((peds["estimate"][:, 3], peds["speed_var"], peds["true"][:, 3]))
             gaps.append(info["pedestrians"]["separation"])
         collisions += bool(info["collision"])
         g = np.array(gaps)  # (steps + 1, K)
@@ -95,6 +102,9 @@ def crowd_rollouts(episodes: int, seed_start: int = TEST_SEED_START, policy: str
         rows["event"].append(events[keep])
         rows["known"].append(known)
         rows["episode"].append(np.full(int(keep.sum()), ep))
+        speeds = np.array(speeds)  # (steps, 3, K)
+        for i, name in enumerate(("speed", "speed_var", "true_speed")):
+            rows[name].append(speeds[:, i][keep])
     env.close()
     out = {k: np.concatenate(v) for k, v in rows.items()}
     out["collisions"] = collisions
@@ -116,6 +126,34 @@ def score_crowd(r: dict) -> dict:
     }
 
 
+def fit_tracker_speed_noise(episodes: int, scenario: str, n_peds: int = 5,
+                            noises=TRACKER_SPEED_NOISES, log=print) -> dict:
+    """Grid-fit HRCrowd-v0's ``estimator.tracker_speed_rate_std`` on the fit seeds
+    (:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) of ``scenario``, as the main
+    study fits HRCrossing-v0's (:func:`hrnav_env.calibration.report.fit_tracker_speed_noise`):
+    by the Gaussian NLL of the tracked speed (:func:`.metrics.speed_scores`) over the steps
+    where a pedestrian walks. The crowd's pedestrians change speed as they repel each other,
+    so their value differs. Returns ``rows`` (NLL, z-score std walking and standing, and
+    the combined cost's ECE and Brier) and ``best``."""
+    rows = []
+    for q in noises:
+        r = crowd_rollouts(episodes, seed_start=FIT_SEED_START, n_peds=n_peds,
+                           scenario=scenario, estimator={"tracker_speed_rate_std": q})
+        walking = r["true_speed"] > 0.0
+        w = speed_scores(r["speed"][walking], r["speed_var"][walking], r["true_speed"][walking])
+        st = speed_scores(r["speed"][~walking], r["speed_var"][~walking],
+                          r["true_speed"][~walking])
+        c = score_crowd(r)["combined"]
+        rows.append(dict(speed_noise=q, nll_walking=w["nll"], z_std_walking=w["z_std"],
+                         z_std_standing=st["z_std"], standing_share=float(np.mean(~walking)),
+                         ece=c["ece"], brier=c["brier"]))
+        log(f"  {scenario} tracker_speed_rate_std={q:g}: speed NLL {w['nll']:.4f} (z std "
+            f"{w['z_std']:.2f}) walking, cost ECE {c['ece']:.3f}")
+    best = min(rows, key=lambda r: r["nll_walking"])
+    return {"scenario": scenario, "episodes": episodes, "rows": rows,
+            "best": best["speed_noise"]}
+
+
 LABELS = {"combined": "cost 1 − ∏(1 − p_k) vs any conflict",
           "max": "max_k p_k vs any conflict",
           "per_pedestrian": "p_k vs pedestrian k's conflict"}
@@ -129,6 +167,7 @@ def to_markdown(res: dict) -> str:
         f"Generated by `python -m hrnav_env.calibration.crowd --episodes {s['episodes']} "
         f"--scenarios {','.join(s['scenarios'])}"
         + ("" if s["policy"] == "go_to_goal" else f" --policy {s['policy']}")
+        + (" --fit" if res.get("fit") else "")
         + f"` ({res['runtime_s']:.0f} s). Policy "
         f"`{s['policy']}` (non-reactive), K = {s['n_peds']} pedestrians, held-out seeds "
         f"{s['seed_start']} + i. Max bin gap: over bins holding at least 200 steps.",
@@ -150,6 +189,22 @@ def to_markdown(res: dict) -> str:
                          f"{m['ece']:.3f} [{lo:.3f}, {hi:.3f}] | {m['max_bin_gap']:.3f} | "
                          f"{m['brier']:.4f} | {m['auroc']:.3f} |")
         lines.append("")
+    fit = res.get("fit")
+    if fit:
+        lines += [f"## Fit of `estimator.tracker_speed_rate_std` (`{fit['scenario']}`, "
+                  f"{fit['episodes']} episodes on the fit seeds {FIT_SEED_START} + i)", "",
+                  "The tracked speed's Gaussian NLL and z-score std (1 = an honest "
+                  "variance) where a pedestrian walks, its z std where it stands at its "
+                  "goal, and the combined cost's scores:", "",
+                  "| speed noise (m/s/√s) | speed NLL, walking | z std, walking | "
+                  "z std, standing | cost ECE | cost Brier |", "|---|---|---|---|---|---|"]
+        for r in fit["rows"]:
+            lines.append(f"| {r['speed_noise']:g} | {r['nll_walking']:.4f} | "
+                         f"{r['z_std_walking']:.2f} | {r['z_std_standing']:.2f} | "
+                         f"{r['ece']:.3f} | {r['brier']:.4f} |")
+        lines += ["", f"Chosen: {fit['best']:g} (smallest speed NLL); HRCrossing-v0's "
+                  "pedestrians keep their speed and fit a smaller value "
+                  "(docs/calibration/report.md).", ""]
     return "\n".join(lines)
 
 
@@ -168,6 +223,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--policy", default="go_to_goal", choices=sorted(POLICIES))
     parser.add_argument("--out", type=Path, default=Path("runs/calibration_crowd"))
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--fit", action="store_true",
+                        help="also fit estimator.tracker_speed_rate_std on the fit seeds of "
+                             "the first scenario (as many episodes per value)")
     args = parser.parse_args(argv)
     try:
         import gymnasium as gym
@@ -195,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
                                   "collisions": int(r["collisions"]),
                                   "scores": score_crowd(r)}
     res["runtime_s"] = time.perf_counter() - t0
+    if args.fit:
+        res["fit"] = fit_tracker_speed_noise(args.episodes, names[0], args.n_peds)
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(jsonable(res), indent=1), encoding="utf-8")
     (out / "report.md").write_text(to_markdown(res), encoding="utf-8")

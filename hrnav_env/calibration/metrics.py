@@ -5,6 +5,9 @@ A calibration study pairs every step's predicted probability ``p`` (the env's
 2-D Gaussian for the crossing point (mean ``m``, covariance ``P``) with the realised crossing
 point ``x``. This module scores both; it needs numpy only.
 
+A tracked quantity with a reported variance (the tracker's speed, :func:`speed_scores`)
+gets the z-score std and the Gaussian NLL of its error.
+
 Probabilities (``p``: 1-D, finite, in [0, 1]; ``y``: 1-D, same length, entries 0 or 1;
 ``N`` steps):
 
@@ -568,3 +571,16 @@ def summarize_crossing(x, mean, cov, cov_floor: float = 1e-6, groups=None, *,
         for j, key in enumerate(("coverage_1sigma", "coverage_2sigma", "mean_nll"), 1):
             out[f"{key}_ci"] = list(_percentile_interval(tot[:, j] / tot[:, 0], 0.95))
     return out
+
+
+def speed_scores(v_hat, var_v, v_true) -> dict:
+    """How honest a tracked speed is: the std of its z-score ``(v_hat - v) / sd`` (1 for an
+    honest variance) and its mean Gaussian NLL ``0.5 log(2 pi sd^2) + 0.5 z^2`` (a proper
+    score: smallest for the right variance), over the given rows."""
+    var = np.maximum(np.asarray(var_v, dtype=np.float64), 1e-12)
+    err = np.asarray(v_hat, dtype=np.float64) - np.asarray(v_true, dtype=np.float64)
+    if err.size == 0:
+        return {"z_std": math.nan, "nll": math.nan, "n": 0}
+    return {"z_std": float(np.std(err / np.sqrt(var))),
+            "nll": float(np.mean(0.5 * np.log(2.0 * np.pi * var) + 0.5 * err * err / var)),
+            "n": int(err.size)}

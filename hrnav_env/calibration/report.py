@@ -21,12 +21,14 @@ interval of observed − predicted, judged against the gap tolerance (:func:`bin
 ``--seed-set K`` moves the held-out seeds to another disjoint set inside the held-out range,
 to see the spread between equally valid sets directly.
 
-``--fit`` first fits the risk model's two free parameters on the separate fit seeds
-(:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) and reports their tables:
+``--fit`` first fits the model's three free parameters on the separate fit seeds
+(:data:`~hrnav_env.calibration.study.FIT_SEED_START` + i) and reports their tables, each
+at the defaults of the others: the tracker's ``estimator.tracker_speed_rate_std`` by the
+Gaussian NLL of the tracked speed where the risk uses it (:func:`fit_tracker_speed_noise`),
 ``risk.robot_heading_rate`` by the crossing points' mean Gaussian NLL, then
-``risk.gap_prior_std`` by the Brier score (:func:`fit_gap_prior_std`); the defaults in
-:class:`hrnav_env.safety.risk.RiskConfig` are the values it chose. It also checks the
-tracker's speed variance there (:func:`tracker_speed_check`, a diagnostic table).
+``risk.gap_prior_std`` by the Brier score (:func:`fit_gap_prior_std`). The defaults of
+:class:`hrnav_env.envs.config.EstimatorConfig` and
+:class:`hrnav_env.safety.risk.RiskConfig` are the values it chose.
 """
 
 from __future__ import annotations
@@ -47,7 +49,12 @@ from ..cli import check_output_dir, int_at_least, jsonable
 from ..envs.config import HRCrossingConfig
 from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk, rescored_risk, sampled_risk
-from .metrics import brier_ratio_ci, summarize_crossing, summarize_probabilities
+from .metrics import (
+    brier_ratio_ci,
+    speed_scores,
+    summarize_crossing,
+    summarize_probabilities,
+)
 from .study import (
     FIT_SEED_START,
     POLICIES,
@@ -115,8 +122,8 @@ STOPPING_POLICIES = ("stand",)
 FIT_RATES = (0.0, 1e-4, 3e-4, 1e-3, 3e-3)
 #: ``risk.gap_prior_std`` values of its fit (s; inf: a flat prior, ``risk.gap_prior = False``).
 FIT_PRIOR_STDS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, math.inf)
-#: ``estimator.tracker_speed_rate_std`` values of the tracker check (m/s/sqrt(s)).
-TRACKER_SPEED_NOISES = (0.02, 0.03, 0.04, 0.05, 0.1)
+#: ``estimator.tracker_speed_rate_std`` values of its fit (m/s/sqrt(s)).
+TRACKER_SPEED_NOISES = (0.01, 0.02, 0.03, 0.04, 0.05, 0.1)
 #: Std (m) added to both crossing variances in the NLL, so a zero covariance (the mean-only
 #: baseline) scores a finite value; small against every method's own std (> 0.05 m).
 NLL_FLOOR = 0.01
@@ -443,33 +450,40 @@ def _policy_text(p) -> str:
     return f"stands {p.wait:g} s, then {text}" if p.wait else text
 
 
-def tracker_speed_check(episodes: int, workers: int, log=print) -> list[dict]:
-    """The tracker's speed calibration on the fit seeds, per ``tracker_speed_rate_std``.
+def fit_tracker_speed_noise(episodes: int, workers: int, log=print) -> dict:
+    """Grid-fit ``estimator.tracker_speed_rate_std`` (:data:`TRACKER_SPEED_NOISES`) on the
+    fit seeds by :func:`speed_scores`' NLL of the tracked speed on the rows where the risk
+    uses it (the crossing model applies and the pedestrian walks).
 
-    For each value of :data:`TRACKER_SPEED_NOISES`: the std of the speed error's z-score
-    ``(v_hat - v) / sd`` (1 for an honest variance) on the steps where the pedestrian walks
-    and where it stands at its goal, and the risk's Brier score, its mean-only baseline's
-    and their ratio (sigma points, primary condition, all policies pooled). A diagnostic
-    (the risk's speed term is the tracker's variance): nothing is chosen from it.
+    Each row also reports the z-score std there, where the pedestrian walks and where it
+    stands at its goal, and the risk's Brier score, its mean-only baseline's and their
+    ratio (sigma points, primary condition, all policies pooled). Returns ``rows`` and
+    ``best``.
     """
     _, pooled_rolls = _fit_sweep(
         episodes, workers,
         [{"estimator": {"tracker_speed_rate_std": q}} for q in TRACKER_SPEED_NOISES])
     rows = []
     for q, r in zip(TRACKER_SPEED_NOISES, pooled_rolls, strict=True):
-        z = (r["ped_v"] - r["ped_true_v"]) / np.sqrt(np.maximum(r["ped_var_v"], 1e-12))
         walking = r["ped_true_v"] > 0.0
+        used = walking & r["applies"] & ~r["passing"]
+
+        def scores(m, r=r):
+            return speed_scores(r["ped_v"][m], r["ped_var_v"][m], r["ped_true_v"][m])
+
         known = r["known"]
         e = r["event"][known].astype(float)
         brier = float(np.mean((r["cost"][known] - e) ** 2))
         base = float(np.mean((mean_only_risk(r, RiskConfig())[known] - e) ** 2))
-        rows.append(dict(speed_noise=q, z_std_walking=float(np.std(z[walking])),
-                         z_std_standing=float(np.std(z[~walking])) if (~walking).any()
-                         else math.nan, standing_share=float(np.mean(~walking)),
-                         brier=brier, brier_mean_only=base, ratio=brier / base))
-        log(f"  tracker_speed_rate_std={q:g}: speed z std {rows[-1]['z_std_walking']:.2f} "
-            f"walking, Brier ratio {rows[-1]['ratio']:.3f}")
-    return rows
+        u, w, st = scores(used), scores(walking), scores(~walking)
+        rows.append(dict(speed_noise=q, nll_used=u["nll"], z_std_used=u["z_std"],
+                         z_std_walking=w["z_std"], z_std_standing=st["z_std"],
+                         standing_share=float(np.mean(~walking)), brier=brier,
+                         brier_mean_only=base, ratio=brier / base))
+        log(f"  tracker_speed_rate_std={q:g}: speed NLL {u['nll']:.4f} (z std "
+            f"{u['z_std']:.2f}) where the risk uses it, Brier ratio {brier / base:.3f}")
+    best = min(rows, key=lambda r: r["nll_used"])
+    return {"rows": rows, "best": best["speed_noise"]}
 
 
 def to_markdown(res: dict, fit: dict | None = None) -> str:
@@ -586,20 +600,26 @@ def to_markdown(res: dict, fit: dict | None = None) -> str:
                          f"{r['ece']:.3f} | {r['max_bin_gap']:.3f} |")
         lines += ["", f"Chosen: {fit['gap_prior']['best']:g} (smallest Brier).", ""]
     if fit and fit.get("tracker"):
-        lines += ["## The tracker's speed variance (fit seeds, a diagnostic)", "",
-                  "Std of the tracked speed's z-score (1 = an honest variance) where the "
-                  "pedestrian walks and where it stands at its goal, and what the risk "
-                  "scores with each `estimator.tracker_speed_rate_std` (the default is "
-                  "0.1):", "",
-                  "| speed noise (m/s/√s) | z std, walking | z std, standing | Brier | "
-                  "mean-only Brier | ratio |", "|---|---|---|---|---|---|"]
-        for r in fit["tracker"]:
-            lines.append(f"| {r['speed_noise']:g} | {r['z_std_walking']:.2f} | "
+        tr = fit["tracker"]
+        lines += ["## Fit of `estimator.tracker_speed_rate_std` (the same fit seeds, "
+                  "default settings otherwise)", "",
+                  "The tracked speed's Gaussian NLL and z-score std (1 = an honest "
+                  "variance) on the rows where the risk uses it (crossing model, pedestrian "
+                  "walking), its z std over all walking steps and where the pedestrian "
+                  "stands at its goal, and what the risk scores:", "",
+                  "| speed noise (m/s/√s) | speed NLL, risk rows | z std, risk rows | "
+                  "z std, walking | z std, standing | Brier | mean-only Brier | ratio |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in tr["rows"]:
+            lines.append(f"| {r['speed_noise']:g} | {r['nll_used']:.4f} | "
+                         f"{r['z_std_used']:.2f} | {r['z_std_walking']:.2f} | "
                          f"{r['z_std_standing']:.2f} | {r['brier']:.4f} | "
                          f"{r['brier_mean_only']:.4f} | {r['ratio']:.3f} |")
-        share = fit["tracker"][0]["standing_share"]
-        lines += ["", f"The pedestrian stands at its goal on {100 * share:.0f} % of the steps; "
-                  "a random-walk speed model cannot be honest on both.", ""]
+        share = tr["rows"][0]["standing_share"]
+        lines += ["", f"Chosen: {tr['best']:g} (smallest speed NLL). The pedestrian stands "
+                  f"at its goal on {100 * share:.0f} % of the steps, where a random-walk "
+                  "speed model this tight is over-confident; the risk is near zero there "
+                  "(the crossing is behind it).", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -634,7 +654,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="primary set only (no noise sweep, no other scenarios, no stopping "
                              "part)")
     parser.add_argument("--fit", action="store_true",
-                        help="also fit risk.robot_heading_rate on the fit seeds first")
+                        help="also fit the free parameters on the fit seeds first (tracker speed "
+                             "noise, robot heading rate, gap prior std)")
     parser.add_argument("--seed-set", type=int_at_least(0), default=0,
                         help=f"held-out seed set K: seeds {TEST_SEED_START:,} + "
                              f"K x {SEED_SET_STRIDE:,} + i (default 0; K <= "
@@ -661,8 +682,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     fit = None
     if args.fit:
-        fit = fit_risk_parameters(args.episodes, args.workers)
-        fit["tracker"] = tracker_speed_check(args.episodes, args.workers)
+        tracker = fit_tracker_speed_noise(args.episodes, args.workers)
+        fit = {**fit_risk_parameters(args.episodes, args.workers), "tracker": tracker}
     res = run_study(cfg)
     out.mkdir(parents=True, exist_ok=True)  # again: the run takes minutes
     # the numbers first, so that a failing figure never loses the run

@@ -65,12 +65,13 @@ class EstimatorConfig:
         (10 rad/sqrt(s) already means the heading is unknown after a control period).
     tracker_speed_rate_std : float
         Process noise of the tracker's speed random walk (m/s/sqrt(s)), in (0, 10].
-        Default 0.1, chosen on the calibration-fit seeds so that the tracker's speed std
-        matches its actual error (0.082 vs 0.085 m/s, steps 5-15 of the default scenario);
-        the earlier 0.3 doubled it, and the risk's speed term carries it
-        (docs/calibration/report.md). Over all walking steps it overstates the error
-        (z-score std 0.55; 0.94 at 0.03) and once the pedestrian stands at its goal it
-        understates it (3.4): the report's tracker table (``--fit``).
+        Default 0.03, fitted on the calibration-fit seeds by the Gaussian NLL of the tracked
+        speed on the steps where the risk uses it (z-score std 0.86 there, 0.94 over all
+        walking steps; the earlier 0.1 overstated the speed error, z std 0.52, and so
+        made the covariance-free baseline look better than it is): HRCrossing-v0's
+        pedestrians keep their speed. Once one stands at its goal the walk is too tight
+        (z std 8.6), where the risk is near zero. ``python -m hrnav_env.calibration --fit``
+        gives the table. HRCrowd-v0's default is 0.2 (:data:`CROWD_TRACKER_SPEED_RATE_STD`).
     min_speed : float
         Below this pedestrian speed (m/s, as tracked), in (0, 10], the walking direction
         is meaningless and the crossing is reported invalid.
@@ -80,7 +81,7 @@ class EstimatorConfig:
     method_params: dict = field(default_factory=dict)
     tracker: str = "ukf"
     tracker_heading_rate_std: float = 0.3
-    tracker_speed_rate_std: float = 0.1
+    tracker_speed_rate_std: float = 0.03
     min_speed: float = 0.1
 
     def __post_init__(self):
@@ -354,6 +355,11 @@ class StepScalars:
 CROWD_SCENARIO = "circle_crossing"
 #: Default pedestrian-pedestrian repulsion of HRCrowd-v0 (m/s; HRCrossing-v0 has none).
 CROWD_STRENGTH = 1.5
+#: Default ``estimator.tracker_speed_rate_std`` of HRCrowd-v0 (m/s/sqrt(s)): the crowd's
+#: pedestrians slow down and speed up as they repel each other, and this value minimises
+#: the tracked speed's NLL on the circle-crossing fit seeds (z-score std 0.87 walking;
+#: ``python -m hrnav_env.calibration.crowd --fit``, docs/calibration/crowd/report.md).
+CROWD_TRACKER_SPEED_RATE_STD = 0.2
 
 
 @dataclass(frozen=True)
@@ -361,11 +367,13 @@ class HRCrowdConfig(HRCrossingConfig):
     """All settings of ``HRCrowd-v0``: :class:`HRCrossingConfig`'s sections (one robot, its
     estimator, risk, reward, observation scales) for a crowd of ``n_peds`` pedestrians.
 
-    Two defaults differ from HRCrossing-v0's: the scenario is ``"circle_crossing"``
+    Three defaults differ from HRCrossing-v0's: the scenario is ``"circle_crossing"``
     (CrowdNav's: the pedestrians start on a 4 m circle and walk to the opposite point, the
-    robot crosses it from bottom to top) and the pedestrians repel each other
+    robot crosses it from bottom to top), the pedestrians repel each other
     (``pedestrian.crowd_strength`` 1.5 m/s; they do not see the robot, as CrowdNav's
-    default "invisible robot": avoiding them is the robot's task).
+    default "invisible robot": avoiding them is the robot's task), and so their speeds
+    change, which the tracker's speed walk follows
+    (``estimator.tracker_speed_rate_std`` :data:`CROWD_TRACKER_SPEED_RATE_STD`).
 
     Attributes
     ----------
@@ -383,6 +391,8 @@ class HRCrowdConfig(HRCrossingConfig):
 
     pedestrian: PedestrianConfig = field(default_factory=lambda: PedestrianConfig(
         crowd_strength=CROWD_STRENGTH))
+    estimator: EstimatorConfig = field(default_factory=lambda: EstimatorConfig(
+        tracker_speed_rate_std=CROWD_TRACKER_SPEED_RATE_STD))
     scenario: ScenarioConfig = field(default_factory=lambda: ScenarioConfig(
         name=CROWD_SCENARIO))
     n_peds: int = 5

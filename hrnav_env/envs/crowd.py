@@ -39,7 +39,8 @@ as in HRCrossing-v0. :attr:`HRCrowdVectorEnv.observation_names` spells the layou
 (``slot0_mask``, ``slot0_ped_x``, ...).
 
 **Info** as HRCrossing-v0's vector info, plus ``pedestrians`` with per-pedestrian arrays
-of shape ``(N, K, ...)``: ``true`` and ``estimate`` (x, y, heading, speed), ``risk``,
+of shape ``(N, K, ...)``: ``true`` and ``estimate`` (x, y, heading, speed), the tracked
+speed's variance ``speed_var`` ((m/s)^2), ``risk``,
 ``separation``, ``crossing_mean``, ``crossing_cov``, ``crossing_valid``, ``t_robot``,
 ``t_human``, and ``slots`` (N, n_slots): the pedestrian index in each slot, -1 for an
 empty one. ``crossing`` holds the riskiest pedestrian's crossing (slot 0).
@@ -211,6 +212,7 @@ class HRCrowdVectorEnv(HRCrossingVectorEnv):
             "pedestrians": {
                 "true": np.stack((P.x, P.y, w.ped_heading, np.hypot(P.vx, P.vy)), axis=-1),
                 "estimate": np.stack((per("xh"), per("yh"), per("phh"), per("vh")), axis=-1),
+                "speed_var": per("var_v").copy(),
                 "risk": risk_k,
                 "separation": sep_k.copy(),
                 "crossing_mean": mean,
