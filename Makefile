@@ -7,7 +7,8 @@
 #                 (report.md beside the paper's numbers; about a minute)
 #   make calibration - the calibration study of the risk cost into docs/calibration
 #                 (300 held-out episodes per condition; 4-8 minutes on 2 cores) and of
-#                 HRCrowd-v0's combined cost into docs/calibration/crowd (~2 minutes)
+#                 HRCrowd-v0's combined cost, with its tracker fit, into docs/calibration/crowd
+#                 (~3 minutes)
 #   make eval   - evaluate the shipped pretrained models (README table)
 #   make bench  - run the speed benchmarks
 #   make benchmark - the seeds x variants x envs benchmark into runs/benchmark (defaults:
@@ -44,7 +45,7 @@ paper: $(STAMP)
 calibration: $(STAMP)
 	$(BIN)/python -m hrnav_env.calibration --episodes 300 --out docs/calibration --json --fit
 	$(BIN)/python -m hrnav_env.calibration.crowd --episodes 300 \
-		--scenarios circle_crossing,square_crossing,random --out docs/calibration/crowd
+		--scenarios circle_crossing,square_crossing,random --out docs/calibration/crowd --fit
 
 eval: $(STAMP)
 	$(BIN)/python -m agents.evaluate --models agents/pretrained --episodes 500 --out runs/eval
