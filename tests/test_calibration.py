@@ -52,6 +52,21 @@ def test_cost_is_calibrated_on_fixed_seeds(default_rollouts):
     assert 0.32 < c["coverage_1sigma"] < 0.47 and 0.80 < c["coverage_2sigma"] < 0.93, c
 
 
+def test_the_crossing_covariance_lowers_the_brier_score_on_fixed_seeds(default_rollouts):
+    # issue 9's "the covariance must matter": the same formula with the crossing covariance
+    # set to zero scores a Brier more than 10 % worse on these seeds (0.872; it was 0.933
+    # with stop 20's overstated tracker speed variance, tracker_speed_rate_std = 0.1)
+    from hrnav_env.calibration.baselines import mean_only_risk
+    from hrnav_env.safety.risk import RiskConfig
+
+    grown, _ = default_rollouts
+    known = grown["known"]
+    e = grown["event"][known].astype(float)
+    brier = np.mean((grown["cost"][known] - e) ** 2)
+    base = np.mean((mean_only_risk(grown, RiskConfig())[known] - e) ** 2)
+    assert brier / base < 0.9, brier / base
+
+
 def test_growth_to_arrival_is_what_makes_the_ellipses_honest(default_rollouts):
     grown, static = default_rollouts
     c_grown, c_static = score(grown)["crossing"], score(static)["crossing"]
