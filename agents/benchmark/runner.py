@@ -214,7 +214,7 @@ def check_section(job: dict) -> None:
             keys = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
             if keys == ["resolved_env"]:
                 what = ("with another env config than the env's now (its defaults changed, "
-                        "or the record predates recording them: stop 20)")
+                        "or the folder was recorded before env configs were)")
             else:
                 what = f"with other PPO settings than ppo.yaml's now (they differ in "\
                        f"{', '.join(keys)})"

@@ -51,6 +51,7 @@ from ..safety.risk import RiskConfig
 from .baselines import constant_velocity_risk, mean_only_risk, rescored_risk, sampled_risk
 from .metrics import (
     brier_ratio_ci,
+    brier_score,
     speed_scores,
     summarize_crossing,
     summarize_probabilities,
@@ -472,9 +473,9 @@ def fit_tracker_speed_noise(episodes: int, workers: int, log=print) -> dict:
             return speed_scores(r["ped_v"][m], r["ped_var_v"][m], r["ped_true_v"][m])
 
         known = r["known"]
-        e = r["event"][known].astype(float)
-        brier = float(np.mean((r["cost"][known] - e) ** 2))
-        base = float(np.mean((mean_only_risk(r, RiskConfig())[known] - e) ** 2))
+        e = r["event"][known]
+        brier = brier_score(r["cost"][known], e)
+        base = brier_score(mean_only_risk(r, RiskConfig())[known], e)
         u, w, st = scores(used), scores(walking), scores(~walking)
         rows.append(dict(speed_noise=q, nll_used=u["nll"], z_std_used=u["z_std"],
                          z_std_walking=w["z_std"], z_std_standing=st["z_std"],

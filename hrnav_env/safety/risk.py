@@ -339,8 +339,7 @@ def _arrival(
     # (both squared are 1/v_R^2 + 1/v_H^2 - 2 cos(theta) / (v_R v_H)): the exact window
     w = d * window_scale * math.hypot(ax, ay) / abs(sin_a)
     return ConflictRisk(conflict_probability(mu, sigma, w, cfg.prior_std), mu, sigma, w,
-                        var_c, var_v,
-                        t_r, t_h, vr, True)
+                        var_c, var_v, t_r, t_h, vr, True)
 
 
 def arrival_risk(
