@@ -6,7 +6,7 @@
 #   make paper  - regenerate the paper's Tables 1-3 and Figures 8-14 into docs/paper
 #                 (report.md beside the paper's numbers; about a minute)
 #   make calibration - the calibration study of the risk cost into docs/calibration
-#                 (300 held-out episodes per condition; 4-8 minutes on 2 cores) and of
+#                 (300 held-out episodes per condition, with the fits; about 6 minutes on 2 cores) and of
 #                 HRCrowd-v0's combined cost, with its tracker fit, into docs/calibration/crowd
 #                 (~3 minutes)
 #   make eval   - evaluate the shipped pretrained models (README table)
