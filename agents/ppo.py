@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import importlib.util
 import json
 import math
@@ -70,8 +71,8 @@ TRAIN_ENV_ID = "hrnav_env:HRCrossing-v0"
 MAX_TRAIN_SEED = EVAL_SEED_START
 
 #: Keys of a variant that are not PPO arguments.
-_RUN_KEYS = {"env_id", "env_kwargs", "n_envs", "vec_env", "n_timesteps", "checkpoint_freq",
-             "policy", "policy_kwargs", "per_env"}
+_RUN_KEYS = {"env_id", "env_kwargs", "n_envs", "vec_env", "env_workers", "n_timesteps",
+             "checkpoint_freq", "policy", "policy_kwargs", "per_env"}
 _VARIANT_KEYS = {
     "naive": set(),
     "risk_aware": {"cost_lambda"},
@@ -146,6 +147,16 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
     if vcfg.get("vec_env", "dummy") not in _VEC_ENVS:
         raise TrainingError(f"{variant}.vec_env must be one of {sorted(_VEC_ENVS)}; got "
                             f"{vcfg.get('vec_env')!r}")
+    workers = vcfg.get("env_workers", 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise TrainingError(f"{variant}.env_workers must be an integer >= 1; got {workers!r}")
+    if workers > 1 and vcfg.get("vec_env", "dummy") != "native":
+        raise TrainingError(f"{variant}.env_workers > 1 needs vec_env: native (it splits the "
+                            f"native vector env over worker processes); got vec_env "
+                            f"{vcfg.get('vec_env', 'dummy')!r}")
+    if workers > vcfg.get("n_envs", 1):
+        raise TrainingError(f"{variant}.env_workers must be at most n_envs "
+                            f"({vcfg.get('n_envs', 1)}); got {workers}")
     if not isinstance(vcfg["env_kwargs"] or {}, dict):
         raise TrainingError(f"{variant}.env_kwargs must be a mapping")
     env_id_of(vcfg, variant)
@@ -315,12 +326,22 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
     (all in one :class:`hrnav_env.envs.HRCrossingVectorEnv` through the SB3 adapter
     :func:`hrnav_env.envs.sb3.sb3_vec_env`, the penalty by
     :class:`hrnav_env.safety.wrappers.VectorCostPenaltyReward`; the same episodes as
-    ``dummy`` for the same seed, to rounding).
+    ``dummy`` for the same seed, to rounding). With ``env_workers: W`` > 1, ``native``
+    splits the envs over ``W`` worker processes, one such vector env each
+    (:func:`hrnav_env.envs.sb3.sb3_sharded_vec_env`; the same episodes as one of them):
+    the shards step at the same time, on as many cores.
     """
     lam = None if cost_lambda is None else float(cost_lambda)
     kind = variant_cfg.get("vec_env", "dummy")
     env_id = env_id_of(variant_cfg)
-    if kind == "native":
+    workers = int(variant_cfg.get("env_workers", 1))
+    if kind == "native" and workers > 1:
+        from hrnav_env.envs.sb3 import sb3_sharded_vec_env
+
+        shard = functools.partial(_native_vec_env, dict(variant_cfg.get("env_kwargs") or {}),
+                                  lam=lam, env_id=env_id)
+        venv = sb3_sharded_vec_env(shard, int(n_envs), min(workers, int(n_envs)))
+    elif kind == "native":
         venv = _native_vec_env(variant_cfg.get("env_kwargs") or {}, int(n_envs), lam, env_id)
     else:
         fns = [make_env_fn(variant_cfg.get("env_kwargs") or {}, lam, env_id=env_id,
@@ -332,7 +353,7 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
                       info_keywords=("is_success", "collision"))
 
 
-def _native_vec_env(env_kwargs: dict, n_envs: int, lam: float | None,
+def _native_vec_env(env_kwargs: dict, n_envs: int, lam: float | None = None,
                     env_id: str = TRAIN_ENV_ID) -> VecEnv:
     """``n_envs`` envs in one native vector env (``env_kwargs`` as for ``gym.make``, with
     the registration's time limit unless they set ``max_episode_steps``), penalised by

@@ -181,3 +181,52 @@ def test_training_benchmark_quick_mode_runs():
     assert res.returncode == 0, res.stdout + res.stderr
     rows = {line.split()[0]: line for line in res.stdout.splitlines() if line.strip()}
     assert {"dummy", "native"} <= set(rows) and "vs dummy" in res.stdout
+
+
+def test_env_workers_shard_the_native_env_and_train_the_lagrangian(tmp_path):
+    """env_workers: 2 splits the native env over two worker processes: the same episodes
+    as one native env for the same seed, the multiplier pushed into every shard, and a
+    Lagrangian run that checkpoints, with the workers closed after it."""
+    base = {"env_kwargs": {"max_episode_steps": 20}, "vec_env": "native"}
+    one = build_vec_env(base, 3, seed=5, cost_lambda=1.0)
+    two = build_vec_env({**base, "env_workers": 2}, 3, seed=5, cost_lambda=1.0)
+    try:
+        np.testing.assert_array_equal(one.reset(), two.reset())
+        ended = 0
+        for a in _charge(3, 60, seed=2):
+            o1, r1, d1, i1 = one.step(a)
+            o2, r2, d2, i2 = two.step(a)
+            for x, y in ((o1, o2), (r1, r2), (d1, d2)):
+                np.testing.assert_array_equal(x, y)
+            for x, y in zip(i1, i2, strict=True):
+                assert x["cost"] == y["cost"] and x["is_success"] == y["is_success"]
+                if "terminal_observation" in x:
+                    ended += 1
+                    np.testing.assert_array_equal(x["terminal_observation"],
+                                                  y["terminal_observation"])
+        assert ended >= 3
+        two.env_method("set_wrapper_attr", "lam", 0.25)
+        assert two.get_attr("lam") == [0.25] * 3
+    finally:
+        one.close()
+        two.close()
+    cfg = load_config()
+    vcfg = {**cfg["lagrangian"], "vec_env": "native", "env_workers": 2, "n_envs": 2,
+            "n_steps": 64, "batch_size": 64, "n_epochs": 1, "checkpoint_freq": 128}
+    st = train_variant("lagrangian", {"lagrangian": vcfg}, timesteps=256, run_dir=tmp_path,
+                       progress=False, tensorboard=False, log=lambda _m: None)
+    assert st["completed"] and st["num_timesteps"] >= 256 and st["lambda"] is not None
+    assert list((tmp_path / "lagrangian" / "checkpoints").glob("ppo_*_steps.zip"))
+
+
+@pytest.mark.parametrize(("over", "what"), [
+    ({"env_workers": 0}, "env_workers must be an integer >= 1"),
+    ({"env_workers": True}, "env_workers must be an integer >= 1"),
+    ({"env_workers": 2, "vec_env": "dummy"}, "env_workers > 1 needs vec_env: native"),
+    ({"env_workers": 9, "vec_env": "native", "n_envs": 8}, "at most n_envs"),
+])
+def test_bad_env_workers_are_refused(over, what):
+    cfg = load_config()
+    with pytest.raises(TrainingError, match=what):
+        train_variant("naive", {"naive": {**cfg["naive"], **over}}, timesteps=64,
+                      progress=False, tensorboard=False)

@@ -105,3 +105,114 @@ def test_ppo_learns_a_few_hundred_steps():
     assert model.num_timesteps >= 512
     action, _ = model.predict(env.reset(), deterministic=True)
     assert action.shape == (4, 2)
+
+
+# -- sharded over worker processes -------------------------------------------------------
+
+def _shard(num_envs, lam=0.5, max_episode_steps=25):
+    """A picklable shard factory: the adapter over a cost-penalised vector env."""
+    from hrnav_env.envs import HRCrossingVectorEnv
+    from hrnav_env.safety import VectorCostPenaltyReward
+
+    venv = HRCrossingVectorEnv(num_envs=num_envs, max_episode_steps=max_episode_steps)
+    return sb3_vec_env(VectorCostPenaltyReward(venv, lam))
+
+
+def _broken_shard(num_envs):
+    raise ValueError(f"no shard of {num_envs} envs today")
+
+
+def _assert_same_infos(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert set(x) == set(y)
+        for key in x:
+            if key == "terminal_observation":
+                np.testing.assert_array_equal(x[key], y[key])
+            else:
+                assert x[key] == y[key] and type(x[key]) is type(y[key])
+
+
+def test_shard_sizes_split_evenly_and_reject_bad_counts():
+    from hrnav_env.envs.sb3 import shard_sizes
+
+    assert shard_sizes(5, 2) == [3, 2] and shard_sizes(256, 2) == [128, 128]
+    assert shard_sizes(7, 3) == [3, 2, 2] and shard_sizes(4, 1) == [4]
+    for n, w, what in ((4, 0, "workers must be an integer >= 1"),
+                       (0, 1, "num_envs must be an integer >= 1"),
+                       (3, 4, "workers must be at most num_envs"),
+                       (4, 1.5, "workers must be an integer")):
+        with pytest.raises(ValueError, match=what):
+            shard_sizes(n, w)
+
+
+def test_sharded_env_plays_what_one_adapter_plays_and_forwards_attributes():
+    import functools
+
+    from hrnav_env.envs.sb3 import sb3_sharded_vec_env
+    from hrnav_env.safety import VectorCostPenaltyReward
+
+    n = 5  # shards of 3 and 2 envs
+    sharded = sb3_sharded_vec_env(functools.partial(_shard, lam=0.5), n, workers=2)
+    try:
+        one = _shard(n, lam=0.5)
+        assert sharded.observation_space == one.observation_space
+        assert sharded.action_space == one.action_space
+        sharded.seed(21)
+        one.seed(21)
+        np.testing.assert_array_equal(sharded.reset(), one.reset())
+        _assert_same_infos(sharded.reset_infos, one.reset_infos)
+        rng = np.random.default_rng(4)
+        ended = 0
+        for _ in range(60):
+            actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            got, want = sharded.step(actions), one.step(actions)
+            for a, b in zip(got[:3], want[:3], strict=True):
+                np.testing.assert_array_equal(a, b)
+            assert got[1].dtype == np.float32 and got[2].dtype == np.bool_
+            _assert_same_infos(got[3], want[3])
+            ended += int(got[2].sum())
+        assert ended >= n  # every env went through the time limit's autoreset
+        # attributes: each env's value, by global index, across the shards
+        assert sharded.get_attr("lam") == [0.5] * n
+        sharded.env_method("set_wrapper_attr", "lam", 2.0, indices=[3, 4])  # shard 1 only
+        assert sharded.get_attr("lam") == [0.5, 0.5, 0.5, 2.0, 2.0]
+        sharded.set_attr("lam", 1.0)
+        assert sharded.get_attr("lam", indices=[4, 0]) == [1.0, 1.0]
+        assert sharded.env_is_wrapped(VectorCostPenaltyReward) == [True] * n
+        with pytest.raises(ValueError, match=r"indices must be env indices in \[0, 5\)"):
+            sharded.get_attr("lam", indices=[5])
+        # bad actions are named by their env's index in the whole, before any shard steps
+        bad = np.zeros((n, 2), np.float32)
+        bad[4, 1] = np.nan
+        with pytest.raises(ValueError, match=r"actions\[4\] \(env 4\) must be finite"):
+            sharded.step(bad)
+        with pytest.raises(ValueError, match=r"shape \(5, 2\)"):
+            sharded.step(np.zeros((4, 2), np.float32))
+        with pytest.raises(ValueError, match="real numbers"):
+            sharded.step(np.zeros((n, 2), bool))
+        sharded.step(np.zeros((n, 2), np.float32))  # still usable after refusals
+    finally:
+        sharded.close()
+    sharded.close()  # a second close does nothing
+    assert all(not p.is_alive() for p in sharded.processes)
+
+
+def test_sharded_env_reports_a_shard_that_cannot_be_built_or_dies():
+    import functools
+
+    from hrnav_env.envs.sb3 import sb3_sharded_vec_env
+
+    with pytest.raises(ValueError, match="no shard of 2 envs today"):
+        sb3_sharded_vec_env(_broken_shard, 4, workers=2)
+    with pytest.raises(ValueError, match="make_shard must be a callable"):
+        sb3_sharded_vec_env("HRCrossing-v0", 4)
+    env = sb3_sharded_vec_env(functools.partial(_shard, lam=0.5), 2, workers=2)
+    try:
+        env.reset()
+        env.processes[1].kill()
+        env.processes[1].join()
+        with pytest.raises(RuntimeError, match=r"shard worker .* has died"):
+            env.step(np.zeros((2, 2), np.float32))
+    finally:
+        env.close()

@@ -1002,12 +1002,20 @@ def _predict_batch(mean: np.ndarray, cov: np.ndarray, q_rate, sqrt_c: float, w: 
     return new, out
 
 
+#: The tracker covariance's upper triangle (row i <= column j) as flat indices 4 i + j,
+#: their rows and columns, and the mirrored flat indices 4 j + i.
+_UPPER_I = np.array([i for i in range(4) for j in range(i, 4)])
+_UPPER_J = np.array([j for i in range(4) for j in range(i, 4)])
+_UPPER = 4 * _UPPER_I + _UPPER_J
+_LOWER = 4 * _UPPER_J + _UPPER_I
+
+
 def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpdate:
     """:meth:`AgentTracker._update_fast` for ``mean (M, 4)``, ``cov (M, 4, 4)`` and finite
     ``z (M, 3)``: the linear Kalman update ``S = H P H^T + R``, ``K = P H^T S^-1`` (what
     eq 43-48 reduce to for the tracker's measurement ``H = [I_3 0]``), heading innovation
     wrapped. Returns the :class:`UkfUpdate` (fresh arrays)."""
-    phi, x, y, v = mean.T
+    phi, x, y = mean.T[:3]
     c = cov.reshape(-1, 16).T
     s00, s10, s11 = c[0] + r[0], c[4], c[5] + r[1]
     s20, s21, s22 = c[8], c[9], c[10] + r[2]
@@ -1023,28 +1031,23 @@ def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpd
     y0 = wrap_angle(z[:, 0] - phi)
     y1 = z[:, 1] - x
     y2 = z[:, 2] - y
-    g = []  # the gain's entries, row-major, as contiguous arrays
-    for i in range(4):  # row i of K solves S k_i = (P[i][0], P[i][1], P[i][2])
-        f0 = c[4 * i] * i00
-        f1 = (c[4 * i + 1] - m10 * f0) * i11
-        k2 = (c[4 * i + 2] - m20 * f0 - m21 * f1) * i22 * i22
-        k1 = (f1 - m21 * k2) * i11
-        g += [(f0 - m10 * k1 - m20 * k2) * i00, k1, k2]
-    gain = np.stack(g, axis=-1).reshape(-1, 4, 3)
-    new = np.empty_like(mean)
-    new[:, 0] = wrap_angle(phi + g[0] * y0 + g[1] * y1 + g[2] * y2)
-    new[:, 1] = x + g[3] * y0 + g[4] * y1 + g[5] * y2
-    new[:, 2] = y + g[6] * y0 + g[7] * y1 + g[8] * y2
-    new[:, 3] = v + g[9] * y0 + g[10] * y1 + g[11] * y2
+    # the four gain rows at once: row i of K solves S k_i = (P[i][0], P[i][1], P[i][2]);
+    # each (4, M) operation is the scalar path's per row (elementwise, the same bits)
+    f0 = c[0::4] * i00
+    f1 = (c[1::4] - m10 * f0) * i11
+    k2 = (c[2::4] - m20 * f0 - m21 * f1) * i22 * i22
+    k1 = (f1 - m21 * k2) * i11
+    k0 = (f0 - m10 * k1 - m20 * k2) * i00
+    gain = np.stack((k0, k1, k2), axis=-1).transpose(1, 0, 2).copy()
+    new = (mean.T + k0 * y0 + k1 * y1 + k2 * y2).T.copy()
+    new[:, 0] = wrap_angle(new[:, 0])
     out = np.empty_like(cov)
     P = out.reshape(-1, 16)
-    # P - K C^T with C = P H^T (eq 48), the upper triangle mirrored
-    for i in range(4):
-        ki0, ki1, ki2 = g[3 * i], g[3 * i + 1], g[3 * i + 2]
-        for j in range(i, 4):
-            val = c[4 * i + j] - (ki0 * c[j] + ki1 * c[4 + j] + ki2 * c[8 + j])
-            P[:, 4 * i + j] = val
-            P[:, 4 * j + i] = val
+    # P - K C^T with C = P H^T (eq 48): the upper triangle's ten entries at once, mirrored
+    val = c[_UPPER] - (k0[_UPPER_I] * c[_UPPER_J] + k1[_UPPER_I] * c[4 + _UPPER_J]
+                       + k2[_UPPER_I] * c[8 + _UPPER_J])
+    P[:, _UPPER] = val.T
+    P[:, _LOWER] = val.T
     innov = np.stack((y0, y1, y2), axis=-1)
     s = np.empty((len(mean), 3, 3))
     s.reshape(-1, 9)[:] = np.stack((s00, s10, s20, s10, s11, s21, s20, s21, s22), axis=-1)

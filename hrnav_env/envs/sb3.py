@@ -16,12 +16,20 @@ and ``get_attr``, ``set_attr`` and ``env_method`` (also SB3's
 layer of the chain that has it, as ``get_wrapper_attr`` does for a single env; one
 vector env holds every env, so its value stands for each of them.
 
+:func:`sb3_sharded_vec_env` splits the envs over worker processes, one such adapter (over
+its own vector env, its own pymunk space) in each: the shards step at the same time, on
+as many cores, and env ``i`` of the whole plays what env ``i`` of one adapter plays for
+the same seed (each env's random streams are its own).
+
 stable-baselines3 is an optional dependency (the ``train`` extra): it is imported when
-:func:`sb3_vec_env` is first called, not with this module.
+:func:`sb3_vec_env` or :func:`sb3_sharded_vec_env` is first called, not with this module.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import signal
+from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
@@ -40,23 +48,54 @@ def _rows(info: dict, envs) -> list[dict]:
     index array): each env's entry of every copied key, as Python scalars (nested dicts
     entry by entry).
 
-    Each array is converted once (``tolist``) and the dicts are zipped from the lists: the
-    same values as ``value[i].item()`` per entry, without a numpy call per env and key
-    (which cost about 4 us per env-step at 256 envs, a quarter of the env's own step).
+    Each array is converted once (``tolist``) and the dicts are built from the lists by
+    :func:`_row_builder`: the same values as ``value[i].item()`` per entry, without a
+    numpy call per env and key (which cost about 4 us per env-step at 256 envs, a quarter
+    of the env's own step).
     """
     keys = INFO_KEYS + tuple(k for k in OPTIONAL_INFO_KEYS if k in info)
-    rows = [{} for _ in range(len(info["cost"][envs]))]
+    layout, columns = [], []
     for key in keys:
         value = info[key]
         if isinstance(value, dict):
-            sub = [k for k in value if not k.startswith("_")]
-            columns = zip(*(value[k][envs].tolist() for k in sub), strict=True)
-            for row, values in zip(rows, columns, strict=True):
-                row[key] = dict(zip(sub, values, strict=True))
+            sub = tuple(k for k in value if not k.startswith("_"))
+            layout.append((key, sub))
+            columns += [value[k][envs].tolist() for k in sub]
         else:
-            for row, v in zip(rows, value[envs].tolist(), strict=True):
-                row[key] = v
-    return rows
+            layout.append((key, None))
+            columns.append(value[envs].tolist())
+    return _row_builder(tuple(layout))(columns)
+
+
+@lru_cache(maxsize=64)
+def _row_builder(layout: tuple) -> Any:
+    """A function from the columns of ``layout`` (``(key, None)`` for a flat key,
+    ``(key, subkeys)`` for a nested dict; one list per flat key or subkey, in order) to
+    the list of per-env dicts.
+
+    It is one list comprehension over a dict display, generated once per layout (as
+    ``collections.namedtuple`` generates its class): about half the time of filling the
+    dicts key by key in Python loops, which was a tenth of the training env's step at
+    256 envs. The keys are the info dict's own string keys, written with ``repr``.
+    """
+    names, fields = [], []
+    for i, (key, sub) in enumerate(layout):
+        if not isinstance(key, str) or not all(isinstance(s, str) for s in sub or ()):
+            raise ValueError(f"info keys must be strings; got {layout!r}")
+        if sub is None:
+            names.append(f"c{i}")
+            fields.append(f"{key!r}: c{i}")
+        else:
+            parts = []
+            for j, s in enumerate(sub):
+                names.append(f"c{i}_{j}")
+                parts.append(f"{s!r}: c{i}_{j}")
+            fields.append(f"{key!r}: {{{', '.join(parts)}}}")
+    if not names:
+        return lambda columns: []
+    src = (f"lambda columns: [{{{', '.join(fields)}}} "
+           f"for {', '.join(names)}, in zip(*columns)]")
+    return eval(src, {"__builtins__": {"zip": zip}})  # generated above from the info keys
 
 
 @lru_cache(maxsize=1)
@@ -162,3 +201,266 @@ def sb3_vec_env(venv: HRCrossingVectorEnv | None = None, num_envs: int = 1, **kw
         raise ValueError(f"venv must be an HRCrossingVectorEnv (or a vector wrapper of one); "
                          f"got {type(base).__name__}")
     return _adapter_class()(venv)
+
+
+# -- sharded over worker processes -------------------------------------------------------
+
+#: Signals a shard worker ignores: a terminal or a scheduler sends Ctrl-C and SIGTERM to
+#: the whole process group, and the main process must still be able to talk to its
+#: workers while it saves a model; a worker ends when it is closed or its pipe closes.
+WORKER_IGNORED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def shard_sizes(num_envs: int, workers: int) -> list[int]:
+    """Envs per shard: ``num_envs`` split over ``workers`` as evenly as possible, the
+    first shards one env larger. ``ValueError`` unless ``1 <= workers <= num_envs``."""
+    for name, v in (("num_envs", num_envs), ("workers", workers)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{name} must be an integer >= 1; got {v!r}")
+    if workers > num_envs:
+        raise ValueError(f"workers must be at most num_envs ({num_envs}), one env per shard "
+                         f"or more; got {workers}")
+    base, extra = divmod(int(num_envs), int(workers))
+    return [base + (w < extra) for w in range(int(workers))]
+
+
+def _shard_worker(remote, parent_remote, make_shard, num_envs: int) -> None:
+    """A worker's loop: build its shard (``make_shard(num_envs)``, an SB3 ``VecEnv``) and
+    answer the parent's commands until ``close`` or the pipe's end. An exception is sent
+    back and raised in the parent."""
+    parent_remote.close()
+    for signum in WORKER_IGNORED_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+    try:
+        shard = make_shard(num_envs)
+        spaces = (shard.observation_space, shard.action_space)
+    except Exception as exc:  # raised in the parent, with its type
+        remote.send(("error", exc))
+        return
+    remote.send(("ok", spaces))
+    while True:
+        try:
+            cmd, data = remote.recv()
+        except (EOFError, OSError):  # the parent is gone
+            break
+        try:
+            if cmd == "step":
+                out = shard.step(data)
+            elif cmd == "reset":
+                seed, options = data
+                if seed is not None:
+                    shard.seed(seed)
+                shard.set_options(options)
+                out = (shard.reset(), shard.reset_infos)
+            elif cmd == "get_attr":
+                out = shard.get_attr(data)
+            elif cmd == "set_attr":
+                out = shard.set_attr(*data)
+            elif cmd == "env_method":
+                name, args, kwargs = data
+                out = shard.env_method(name, *args, **kwargs)
+            elif cmd == "env_is_wrapped":
+                out = shard.env_is_wrapped(data)
+            elif cmd == "close":
+                shard.close()
+                remote.send(("ok", None))
+                break
+            else:
+                raise ValueError(f"unknown shard command {cmd!r}")
+        except Exception as exc:  # raised in the parent, with its type
+            remote.send(("error", exc))
+            continue
+        try:
+            remote.send(("ok", out))
+        except Exception as exc:  # pickling fails before anything is written
+            remote.send(("error", RuntimeError(f"the shard's answer to {cmd!r} cannot be sent "
+                                               f"to the parent process: {exc}")))
+    remote.close()
+
+
+@lru_cache(maxsize=1)
+def _sharded_class():
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    class ShardedSB3VecEnv(VecEnv):
+        """SB3 ``VecEnv`` over shards of envs in worker processes (module docstring;
+        :func:`sb3_sharded_vec_env`)."""
+
+        def __init__(self, make_shard: Callable[[int], Any], num_envs: int, workers: int,
+                     start_method: str | None = None):
+            self.sizes = shard_sizes(num_envs, workers)
+            self.offsets = np.concatenate(([0], np.cumsum(self.sizes)[:-1])).tolist()
+            if start_method is None:
+                # forkserver where there is one (SB3's SubprocVecEnv's choice): fork is
+                # unsafe once torch has started threads
+                start_method = ("forkserver" if "forkserver" in mp.get_all_start_methods()
+                                else "spawn")
+            ctx = mp.get_context(start_method)
+            self.remotes, self.processes, self.closed = [], [], False
+            for size in self.sizes:
+                remote, work_remote = ctx.Pipe()
+                proc = ctx.Process(target=_shard_worker,
+                                   args=(work_remote, remote, make_shard, size), daemon=True)
+                proc.start()
+                work_remote.close()
+                self.remotes.append(remote)
+                self.processes.append(proc)
+            self._waiting = False
+            try:
+                spaces = self._gather()  # each shard built, or its error raised here
+            except BaseException:
+                self.close()
+                raise
+            super().__init__(num_envs, *spaces[0])
+
+        # -- the pipes ------------------------------------------------------------------
+        _DIED = ("a shard worker of the sharded VecEnv has died (killed, or out of "
+                 "memory); close it and build a new one")
+
+        def _send(self, remote, message) -> None:
+            try:
+                remote.send(message)
+            except OSError as exc:  # BrokenPipeError: the worker is gone
+                raise RuntimeError(self._DIED) from exc
+
+        def _receive(self, remote):
+            try:
+                status, value = remote.recv()
+            except (EOFError, OSError) as exc:
+                raise RuntimeError(self._DIED) from exc
+            return status, value
+
+        def _gather(self, remotes=None) -> list:
+            """Every shard's answer, in shard order; a shard's error raised once all
+            have answered (so every pipe is left ready for the next command)."""
+            answers = [self._receive(r) for r in (remotes or self.remotes)]
+            for status, value in answers:
+                if status == "error":
+                    raise value
+            return [value for _, value in answers]
+
+        def _call(self, remote, cmd, data=None):
+            self._send(remote, (cmd, data))
+            return self._gather([remote])[0]
+
+        def _shards_of(self, indices) -> list[tuple[int, list[int]]]:
+            """``(shard, local indices)`` of the env ``indices`` (None: all), in order."""
+            if indices is None:
+                return [(w, list(range(n))) for w, n in enumerate(self.sizes)]
+            envs = [indices] if isinstance(indices, (int, np.integer)) else list(indices)
+            out: dict[int, list[int]] = {}
+            for i in envs:
+                if not 0 <= int(i) < self.num_envs:
+                    raise ValueError(f"indices must be env indices in [0, {self.num_envs}); "
+                                     f"got {i!r}")
+                w = int(np.searchsorted(self.offsets, int(i), side="right")) - 1
+                out.setdefault(w, []).append(int(i) - self.offsets[w])
+            return list(out.items())
+
+        # -- the VecEnv API -------------------------------------------------------------
+        def reset(self):
+            for w, remote in enumerate(self.remotes):
+                o = self.offsets[w]
+                seed = self._seeds[o] if self._seeds else None
+                self._send(remote, ("reset", (seed, self._options[o:o + self.sizes[w]])))
+            answers = self._gather()
+            self._reset_seeds()
+            self._reset_options()
+            self.reset_infos = [d for _, infos in answers for d in infos]
+            return np.concatenate([obs for obs, _ in answers])
+
+        def step_async(self, actions: np.ndarray) -> None:
+            # checked here, so that an error names the env by its index in the whole
+            try:
+                actions = np.asarray(actions)
+            except (TypeError, ValueError):  # ragged rows
+                actions = np.asarray(None)
+            shape = (self.num_envs, *self.action_space.shape)
+            if actions.shape != shape or actions.dtype.kind not in "iuf":
+                raise ValueError(f"actions must be an array of shape {shape} of real numbers, "
+                                 f"one row per env; got dtype {actions.dtype}, shape "
+                                 f"{actions.shape}")
+            finite = np.isfinite(actions.reshape(self.num_envs, -1)).all(axis=1)
+            if not finite.all():
+                i = int(np.flatnonzero(~finite)[0])
+                raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
+                                 f"rejected); got {actions[i].tolist()}")
+            for w, remote in enumerate(self.remotes):
+                o = self.offsets[w]
+                self._send(remote, ("step", actions[o:o + self.sizes[w]]))
+            self._waiting = True
+
+        def step_wait(self):
+            self._waiting = False
+            answers = self._gather()
+            obs = np.concatenate([a[0] for a in answers])
+            rew = np.concatenate([a[1] for a in answers])
+            done = np.concatenate([a[2] for a in answers])
+            return obs, rew, done, [d for a in answers for d in a[3]]
+
+        def close(self) -> None:
+            if getattr(self, "closed", True):
+                return
+            self.closed = True
+            for remote in self.remotes:
+                try:
+                    if getattr(self, "_waiting", False):
+                        remote.recv()
+                    remote.send(("close", None))
+                    remote.recv()
+                except (EOFError, OSError, BrokenPipeError):
+                    pass  # already gone
+            for proc in self.processes:
+                proc.join(timeout=10)
+                if proc.is_alive():
+                    proc.terminate()
+            for remote in self.remotes:
+                remote.close()
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            out = []
+            for w, local in self._shards_of(indices):
+                values = self._call(self.remotes[w], "get_attr", attr_name)
+                out += [values[i] for i in local]
+            return out
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            for w, _ in self._shards_of(indices):
+                self._call(self.remotes[w], "set_attr", (attr_name, value))
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+            out = []
+            for w, local in self._shards_of(indices):
+                values = self._call(self.remotes[w], "env_method",
+                                    (method_name, method_args, method_kwargs))
+                out += [values[i] for i in local]
+            return out
+
+        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+            out = []
+            for w, local in self._shards_of(indices):
+                values = self._call(self.remotes[w], "env_is_wrapped", wrapper_class)
+                out += [values[i] for i in local]
+            return out
+
+    return ShardedSB3VecEnv
+
+
+def sb3_sharded_vec_env(make_shard: Callable[[int], Any], num_envs: int, workers: int = 2,
+                        start_method: str | None = None):
+    """An SB3 ``VecEnv`` of ``num_envs`` envs split over ``workers`` worker processes
+    (:func:`shard_sizes`), shard ``w`` built in its worker as ``make_shard(n_w)``: an SB3
+    ``VecEnv`` such as :func:`sb3_vec_env` of an ``HRCrossingVectorEnv`` (wrapped or not).
+    ``make_shard`` must be picklable (a module-level function or a ``functools.partial``
+    of one): the workers start by ``start_method`` (default ``forkserver``, else ``spawn``).
+
+    ``seed(s)`` seeds env ``i`` with ``s + i`` (shard ``w``'s first env with ``s`` plus its
+    offset), so the envs play what one adapter of ``num_envs`` envs plays; infos, rewards
+    and terminal observations are the shards' own, concatenated in env order.
+    ``get_attr``, ``set_attr`` and ``env_method`` reach the shards holding ``indices``.
+    Workers ignore Ctrl-C and SIGTERM (:data:`WORKER_IGNORED_SIGNALS`) and end on
+    ``close()`` or when the parent's pipe closes. Needs stable-baselines3."""
+    if not callable(make_shard):
+        raise ValueError(f"make_shard must be a callable num_envs -> VecEnv; got "
+                         f"{type(make_shard).__name__}")
+    return _sharded_class()(make_shard, num_envs, workers, start_method)

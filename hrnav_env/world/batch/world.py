@@ -91,6 +91,14 @@ def reset_seeds(seeds, count: int, name: str = "seeds") -> list:
             for j, s in enumerate(seeds)]
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as the equal slice when it is a run of consecutive integers (indexing with
+    it then gives the same elements, as a view), else ``index`` itself."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 class BatchWorld:
     """``n_envs`` worlds with ``n_peds`` pedestrians each, in one pymunk space.
 
@@ -206,8 +214,11 @@ class BatchWorld:
         rec_rows = np.array([row_of_id.get(int(i), -1) for i in native])
         self._rec_of_row = np.empty(len(bodies), np.int64)
         self._rec_of_row[rec_rows[rec_rows >= 0]] = np.flatnonzero(rec_rows >= 0)
-        self._rec_robot = self._rec_of_row[:n]
-        self._rec_ped = self._rec_of_row[n:]
+        # as slices where the records are in row order (bodies added in one call and never
+        # removed keep it): basic indexing, no gather or scatter per physics step
+        self._rec_robot = _as_slice(self._rec_of_row[:n])
+        self._rec_ped = _as_slice(self._rec_of_row[n:])
+        self._rec_of_row = _as_slice(self._rec_of_row)
         origins = self.layout.origins
         self._origin_rows = np.concatenate([origins, np.repeat(origins, k, axis=0)])
         pose = pb.get_body_layout(_POSE)
