@@ -30,24 +30,36 @@ _FIELDS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterF
 _LAYOUT = pb.get_arbiter_layout(_FIELDS)
 
 
+_NO_ROWS = np.zeros(0, np.int64)
+_NO_VALUES = np.zeros(0)
+
+
 class _Records:
     """Pending contact records of one kind of body: rows, unit normals into the touching
     shape and push-out speeds (m/s), sorted per row in World's order."""
 
     def __init__(self):
-        self.set(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
+        self.clear()
+
+    def clear(self) -> None:
+        """No records (the empty arrays are shared: nothing writes into them)."""
+        self.rows = self.rank = self.touched = _NO_ROWS
+        self.nx = self.ny = self.push = _NO_VALUES
+        self.passes = 0
 
     def set(self, rows, nx, ny, push):
+        n = len(rows)
+        if not n:
+            self.clear()
+            return
         order = np.lexsort((push, ny, nx, rows))
         self.rows, self.nx, self.ny, self.push = rows[order], nx[order], ny[order], push[order]
-        n = len(self.rows)
-        if n:
-            # concatenate, not np.r_ (the same bool array at a third of the cost)
-            start = np.concatenate(([True], self.rows[1:] != self.rows[:-1]))
-            first = np.maximum.accumulate(np.where(start, np.arange(n), 0))
-            self.rank = np.arange(n) - first
-        else:
-            self.rank = np.zeros(0, np.int64)
+        # concatenate, not np.r_ (the same bool array at a third of the cost)
+        start = np.concatenate(([True], self.rows[1:] != self.rows[:-1]))
+        first = np.maximum.accumulate(np.where(start, np.arange(n), 0))
+        self.rank = np.arange(n) - first
+        self.passes = int(self.rank.max()) + 1
+        self.touched = self.rows[start]  # the distinct rows, sorted (np.unique's result)
 
     def drop_rows(self, keep_mask_of_rows: np.ndarray) -> None:
         """Keep only records whose row has ``keep_mask_of_rows[row]`` True."""
@@ -61,9 +73,12 @@ class _Records:
         rows = self.rows
         if not len(rows):
             return rows
-        for j in range(int(self.rank.max()) + 1):
-            sel = self.rank == j
-            r, cx, cy, push = rows[sel], self.nx[sel], self.ny[sel], self.push[sel]
+        for j in range(self.passes):
+            if self.passes == 1:  # one record per row: every record in one pass
+                r, cx, cy, push = rows, self.nx, self.ny, self.push
+            else:
+                sel = self.rank == j
+                r, cx, cy, push = rows[sel], self.nx[sel], self.ny[sel], self.push[sel]
             ux, uy = vx[r], vy[r]
             dd = ux * cx + uy * cy
             into = dd > 0.0
@@ -71,8 +86,8 @@ class _Records:
             uy = np.where(into, uy - dd * cy, uy)
             vx[r] = ux - push * cx
             vy[r] = uy - push * cy
-        touched = np.unique(rows)
-        self.__init__()
+        touched = self.touched
+        self.clear()
         return touched
 
 
@@ -91,13 +106,15 @@ class ContactReader:
         self._sorted = ids[self._order]
         self._static = np.uint64(static_id)
         rows = np.arange(n + n * k)
-        self._env = np.where(rows < n, rows, (rows - n) // max(k, 1))
+        # the env of each body row, and one more entry that row -1 (the wall) reads
+        self._env_of_row = np.append(np.where(rows < n, rows, (rows - n) // max(k, 1)), -1)
         self._slop = float(slop)
         self._rate = 1.0 / float(dt)
         self._buf = pb.Buffer()
-        self._ia, self._ib, self._ic = (_LAYOUT[f][0] for f in (
+        ia, ib, self._ic = (_LAYOUT[f][0] for f in (
             pb.ArbiterFields.BODY_A_ID, pb.ArbiterFields.BODY_B_ID,
             pb.ArbiterFields.CONTACT_COUNT))
+        self._iab = [ia, ib]
         self._fn, self._fd = (_LAYOUT[f][0] for f in (
             pb.ArbiterFields.NORMAL, pb.ArbiterFields.DISTANCE_1))
         self._istride, self._fstride = _LAYOUT.int_stride, _LAYOUT.float_stride
@@ -131,24 +148,23 @@ class ContactReader:
             ints, flts = ints[live], flts[live]
             if not len(ints):
                 return
-        ra = self._rows_of(ints[:, self._ia].astype(np.uint64))
-        rb = self._rows_of(ints[:, self._ib].astype(np.uint64))
+        ab = self._rows_of(ints[:, self._iab].astype(np.uint64))  # (m, 2): body A, B
         nx, ny = flts[:, self._fn], flts[:, self._fn + 1]
         push = self._push(flts[:, self._fd])
         n = self.n
-        env = self._env
-        wall_a, wall_b = ra < 0, rb < 0
-        same = wall_a | wall_b | (env[np.maximum(ra, 0)] == env[np.maximum(rb, 0)])
-        agents = ~wall_a & ~wall_b
+        wall = ab < 0
+        walled = wall[:, 0] | wall[:, 1]
+        env = self._env_of_row[ab]  # a wall's entry is never compared: walled decides
+        same = walled | (env[:, 0] == env[:, 1])
         # two agents split the push-out; an agent against a wall takes all of it
-        half = np.where(agents, 0.5 * push, push)
+        half = np.where(walled, push, 0.5 * push)
         # one record per agent side: body A moves against n, body B against -n
-        rows = np.concatenate([ra, rb])
+        rows = ab.T.reshape(-1)
         cx = np.concatenate([nx, -nx])
         cy = np.concatenate([ny, -ny])
         pp = np.concatenate([half, half])
-        ok = np.concatenate([same, same]) & (rows >= 0)
-        other = np.concatenate([rb, ra])
+        ok = np.concatenate([same, same]) & ~wall.T.reshape(-1)
+        other = ab[:, ::-1].T.reshape(-1)
         rows, cx, cy, pp, other = rows[ok], cx[ok], cy[ok], pp[ok], other[ok]
         is_robot = rows < n
         if is_robot.any():
