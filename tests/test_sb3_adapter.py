@@ -210,8 +210,9 @@ def test_sharded_env_reports_a_shard_that_cannot_be_built_or_dies():
     env = sb3_sharded_vec_env(functools.partial(_shard, lam=0.5), 2, workers=2)
     try:
         env.reset()
-        env.processes[1].kill()
-        env.processes[1].join()
+        assert len(env.processes) == 1  # shard 0 steps in this process
+        env.processes[0].kill()
+        env.processes[0].join()
         with pytest.raises(RuntimeError, match=r"shard worker .* has died"):
             env.step(np.zeros((2, 2), np.float32))
     finally:

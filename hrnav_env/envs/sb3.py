@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
+import time
 from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
@@ -210,6 +211,12 @@ def sb3_vec_env(venv: HRCrossingVectorEnv | None = None, num_envs: int = 1, **kw
 #: workers while it saves a model; a worker ends when it is closed or its pipe closes.
 WORKER_IGNORED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
+#: Seconds a worker polls its pipe before it blocks on it. The parent's next command
+#: mostly comes within a policy forward pass (about a millisecond); a worker blocked in
+#: ``recv`` until then can take milliseconds to be woken on a virtual machine whose idle
+#: cores are descheduled. Beyond this, while PPO updates its networks, the worker sleeps.
+WORKER_POLL_S = 0.005
+
 
 def shard_sizes(num_envs: int, workers: int) -> list[int]:
     """Envs per shard: ``num_envs`` split over ``workers`` as evenly as possible, the
@@ -224,49 +231,60 @@ def shard_sizes(num_envs: int, workers: int) -> list[int]:
     return [base + (w < extra) for w in range(int(workers))]
 
 
+def _run_command(shard, cmd: str, data):
+    """One command of the sharded env's protocol on ``shard`` (an SB3 ``VecEnv``)."""
+    if cmd == "step":
+        return shard.step(data)
+    if cmd == "reset":
+        seed, options = data
+        if seed is not None:
+            shard.seed(seed)
+        shard.set_options(options)
+        return shard.reset(), shard.reset_infos
+    if cmd == "get_attr":
+        return shard.get_attr(data)
+    if cmd == "set_attr":
+        return shard.set_attr(*data)
+    if cmd == "env_method":
+        name, args, kwargs = data
+        return shard.env_method(name, *args, **kwargs)
+    if cmd == "env_is_wrapped":
+        return shard.env_is_wrapped(data)
+    if cmd == "close":
+        return shard.close()
+    raise ValueError(f"unknown shard command {cmd!r}")
+
+
+def _await_command(remote) -> None:
+    """Return once ``remote`` has a message, polling for :data:`WORKER_POLL_S` first."""
+    deadline = time.perf_counter() + WORKER_POLL_S
+    while not remote.poll():
+        if time.perf_counter() > deadline:
+            remote.poll(None)  # block until the next command
+            return
+
+
 def _shard_worker(remote, parent_remote, make_shard, num_envs: int) -> None:
     """A worker's loop: build its shard (``make_shard(num_envs)``, an SB3 ``VecEnv``) and
-    answer the parent's commands until ``close`` or the pipe's end. An exception is sent
-    back and raised in the parent."""
+    answer the parent's commands (:func:`_run_command`) until ``close`` or the pipe's
+    end. An exception is sent back and raised in the parent."""
     parent_remote.close()
     for signum in WORKER_IGNORED_SIGNALS:
         signal.signal(signum, signal.SIG_IGN)
     try:
         shard = make_shard(num_envs)
-        spaces = (shard.observation_space, shard.action_space)
     except Exception as exc:  # raised in the parent, with its type
         remote.send(("error", exc))
         return
-    remote.send(("ok", spaces))
+    remote.send(("ok", None))
     while True:
         try:
+            _await_command(remote)
             cmd, data = remote.recv()
         except (EOFError, OSError):  # the parent is gone
             break
         try:
-            if cmd == "step":
-                out = shard.step(data)
-            elif cmd == "reset":
-                seed, options = data
-                if seed is not None:
-                    shard.seed(seed)
-                shard.set_options(options)
-                out = (shard.reset(), shard.reset_infos)
-            elif cmd == "get_attr":
-                out = shard.get_attr(data)
-            elif cmd == "set_attr":
-                out = shard.set_attr(*data)
-            elif cmd == "env_method":
-                name, args, kwargs = data
-                out = shard.env_method(name, *args, **kwargs)
-            elif cmd == "env_is_wrapped":
-                out = shard.env_is_wrapped(data)
-            elif cmd == "close":
-                shard.close()
-                remote.send(("ok", None))
-                break
-            else:
-                raise ValueError(f"unknown shard command {cmd!r}")
+            out = _run_command(shard, cmd, data)
         except Exception as exc:  # raised in the parent, with its type
             remote.send(("error", exc))
             continue
@@ -275,6 +293,8 @@ def _shard_worker(remote, parent_remote, make_shard, num_envs: int) -> None:
         except Exception as exc:  # pickling fails before anything is written
             remote.send(("error", RuntimeError(f"the shard's answer to {cmd!r} cannot be sent "
                                                f"to the parent process: {exc}")))
+        if cmd == "close":
+            break
     remote.close()
 
 
@@ -283,8 +303,11 @@ def _sharded_class():
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
     class ShardedSB3VecEnv(VecEnv):
-        """SB3 ``VecEnv`` over shards of envs in worker processes (module docstring;
-        :func:`sb3_sharded_vec_env`)."""
+        """SB3 ``VecEnv`` over shards of envs, the first in this process and the others in
+        worker processes (module docstring; :func:`sb3_sharded_vec_env`)."""
+
+        _DIED = ("a shard worker of the sharded VecEnv has died (killed, or out of "
+                 "memory); close it and build a new one")
 
         def __init__(self, make_shard: Callable[[int], Any], num_envs: int, workers: int,
                      start_method: str | None = None):
@@ -297,26 +320,28 @@ def _sharded_class():
                                 else "spawn")
             ctx = mp.get_context(start_method)
             self.remotes, self.processes, self.closed = [], [], False
-            for size in self.sizes:
-                remote, work_remote = ctx.Pipe()
-                proc = ctx.Process(target=_shard_worker,
-                                   args=(work_remote, remote, make_shard, size), daemon=True)
-                proc.start()
-                work_remote.close()
-                self.remotes.append(remote)
-                self.processes.append(proc)
-            self._waiting = False
+            self._waiting, self._actions, self.local = False, None, None
             try:
-                spaces = self._gather()  # each shard built, or its error raised here
+                for size in self.sizes[1:]:
+                    remote, work_remote = ctx.Pipe()
+                    proc = ctx.Process(target=_shard_worker,
+                                       args=(work_remote, remote, make_shard, size),
+                                       daemon=True)
+                    proc.start()
+                    work_remote.close()
+                    self.remotes.append(remote)
+                    self.processes.append(proc)
+                # shard 0 steps here while the workers step theirs: on two cores, one
+                # worker and this process use both, and nothing waits idle in between
+                self.local = make_shard(self.sizes[0])
+                self._gather()  # each worker's shard built, or its error raised here
             except BaseException:
                 self.close()
                 raise
-            super().__init__(num_envs, *spaces[0])
+            super().__init__(num_envs, self.local.observation_space,
+                             self.local.action_space)
 
         # -- the pipes ------------------------------------------------------------------
-        _DIED = ("a shard worker of the sharded VecEnv has died (killed, or out of "
-                 "memory); close it and build a new one")
-
         def _send(self, remote, message) -> None:
             try:
                 remote.send(message)
@@ -325,23 +350,38 @@ def _sharded_class():
 
         def _receive(self, remote):
             try:
-                status, value = remote.recv()
+                return remote.recv()
             except (EOFError, OSError) as exc:
                 raise RuntimeError(self._DIED) from exc
-            return status, value
 
-        def _gather(self, remotes=None) -> list:
-            """Every shard's answer, in shard order; a shard's error raised once all
-            have answered (so every pipe is left ready for the next command)."""
-            answers = [self._receive(r) for r in (remotes or self.remotes)]
+        def _gather(self, remotes=None, first=None) -> list:
+            """The workers' answers (with ``first``, the local shard's, in front), in shard
+            order; an error raised once every worker has answered (so that every pipe is
+            ready for the next command)."""
+            answers = [self._receive(r) for r in (self.remotes if remotes is None else remotes)]
             for status, value in answers:
                 if status == "error":
                     raise value
-            return [value for _, value in answers]
+            values = [value for _, value in answers]
+            return values if first is None else [first, *values]
 
-        def _call(self, remote, cmd, data=None):
-            self._send(remote, (cmd, data))
-            return self._gather([remote])[0]
+        def _command(self, cmd: str, data_of) -> list:
+            """``cmd`` on every shard, shard ``w`` given ``data_of(w)``: sent to the workers
+            first, run here on shard 0 meanwhile; the answers in shard order."""
+            for w, remote in enumerate(self.remotes, start=1):
+                self._send(remote, (cmd, data_of(w)))
+            try:
+                mine = _run_command(self.local, cmd, data_of(0))
+            except BaseException:
+                self._gather()  # the workers' answers to this command, dropped
+                raise
+            return self._gather(first=mine)
+
+        def _on(self, w: int, cmd: str, data=None):
+            if w == 0:
+                return _run_command(self.local, cmd, data)
+            self._send(self.remotes[w - 1], (cmd, data))
+            return self._gather([self.remotes[w - 1]])[0]
 
         def _shards_of(self, indices) -> list[tuple[int, list[int]]]:
             """``(shard, local indices)`` of the env ``indices`` (None: all), in order."""
@@ -357,13 +397,15 @@ def _sharded_class():
                 out.setdefault(w, []).append(int(i) - self.offsets[w])
             return list(out.items())
 
+        def _slice(self, w: int, rows):
+            o = self.offsets[w]
+            return rows[o:o + self.sizes[w]]
+
         # -- the VecEnv API -------------------------------------------------------------
         def reset(self):
-            for w, remote in enumerate(self.remotes):
-                o = self.offsets[w]
-                seed = self._seeds[o] if self._seeds else None
-                self._send(remote, ("reset", (seed, self._options[o:o + self.sizes[w]])))
-            answers = self._gather()
+            seeds = self._seeds or [None] * self.num_envs
+            answers = self._command("reset", lambda w: (seeds[self.offsets[w]],
+                                                        self._slice(w, self._options)))
             self._reset_seeds()
             self._reset_options()
             self.reset_infos = [d for _, infos in answers for d in infos]
@@ -385,14 +427,18 @@ def _sharded_class():
                 i = int(np.flatnonzero(~finite)[0])
                 raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
                                  f"rejected); got {actions[i].tolist()}")
-            for w, remote in enumerate(self.remotes):
-                o = self.offsets[w]
-                self._send(remote, ("step", actions[o:o + self.sizes[w]]))
-            self._waiting = True
+            for w, remote in enumerate(self.remotes, start=1):
+                self._send(remote, ("step", self._slice(w, actions)))
+            self._actions, self._waiting = actions, True
 
         def step_wait(self):
             self._waiting = False
-            answers = self._gather()
+            try:
+                mine = self.local.step(self._slice(0, self._actions))
+            except BaseException:
+                self._gather()
+                raise
+            answers = self._gather(first=mine)
             obs = np.concatenate([a[0] for a in answers])
             rew = np.concatenate([a[1] for a in answers])
             done = np.concatenate([a[2] for a in answers])
@@ -404,11 +450,11 @@ def _sharded_class():
             self.closed = True
             for remote in self.remotes:
                 try:
-                    if getattr(self, "_waiting", False):
-                        remote.recv()
+                    if self._waiting:
+                        remote.recv()  # the step answer nobody collected
                     remote.send(("close", None))
                     remote.recv()
-                except (EOFError, OSError, BrokenPipeError):
+                except (EOFError, OSError):
                     pass  # already gone
             for proc in self.processes:
                 proc.join(timeout=10)
@@ -416,30 +462,31 @@ def _sharded_class():
                     proc.terminate()
             for remote in self.remotes:
                 remote.close()
+            if self.local is not None:
+                self.local.close()
 
         def get_attr(self, attr_name: str, indices=None) -> list[Any]:
             out = []
             for w, local in self._shards_of(indices):
-                values = self._call(self.remotes[w], "get_attr", attr_name)
+                values = self._on(w, "get_attr", attr_name)
                 out += [values[i] for i in local]
             return out
 
         def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
             for w, _ in self._shards_of(indices):
-                self._call(self.remotes[w], "set_attr", (attr_name, value))
+                self._on(w, "set_attr", (attr_name, value))
 
         def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
             out = []
             for w, local in self._shards_of(indices):
-                values = self._call(self.remotes[w], "env_method",
-                                    (method_name, method_args, method_kwargs))
+                values = self._on(w, "env_method", (method_name, method_args, method_kwargs))
                 out += [values[i] for i in local]
             return out
 
         def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
             out = []
             for w, local in self._shards_of(indices):
-                values = self._call(self.remotes[w], "env_is_wrapped", wrapper_class)
+                values = self._on(w, "env_is_wrapped", wrapper_class)
                 out += [values[i] for i in local]
             return out
 
@@ -448,18 +495,20 @@ def _sharded_class():
 
 def sb3_sharded_vec_env(make_shard: Callable[[int], Any], num_envs: int, workers: int = 2,
                         start_method: str | None = None):
-    """An SB3 ``VecEnv`` of ``num_envs`` envs split over ``workers`` worker processes
-    (:func:`shard_sizes`), shard ``w`` built in its worker as ``make_shard(n_w)``: an SB3
-    ``VecEnv`` such as :func:`sb3_vec_env` of an ``HRCrossingVectorEnv`` (wrapped or not).
+    """An SB3 ``VecEnv`` of ``num_envs`` envs split into ``workers`` shards
+    (:func:`shard_sizes`), each built as ``make_shard(n_w)``: an SB3 ``VecEnv`` such as
+    :func:`sb3_vec_env` of an ``HRCrossingVectorEnv`` (wrapped or not). Shard 0 lives in
+    this process, the others in ``workers - 1`` worker processes, and all step at the same
+    time: ``workers`` cores in use during a step, one worker per core beside this process.
     ``make_shard`` must be picklable (a module-level function or a ``functools.partial``
-    of one): the workers start by ``start_method`` (default ``forkserver``, else ``spawn``).
+    of one); the workers start by ``start_method`` (default ``forkserver``, else ``spawn``).
 
     ``seed(s)`` seeds env ``i`` with ``s + i`` (shard ``w``'s first env with ``s`` plus its
     offset), so the envs play what one adapter of ``num_envs`` envs plays; infos, rewards
     and terminal observations are the shards' own, concatenated in env order.
     ``get_attr``, ``set_attr`` and ``env_method`` reach the shards holding ``indices``.
     Workers ignore Ctrl-C and SIGTERM (:data:`WORKER_IGNORED_SIGNALS`) and end on
-    ``close()`` or when the parent's pipe closes. Needs stable-baselines3."""
+    ``close()`` or when this process's pipe closes. Needs stable-baselines3."""
     if not callable(make_shard):
         raise ValueError(f"make_shard must be a callable num_envs -> VecEnv; got "
                          f"{type(make_shard).__name__}")
