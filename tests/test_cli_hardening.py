@@ -394,3 +394,64 @@ def test_subprocess_envs_close_after_an_interrupt_between_replies():
         for p in processes:
             if p.is_alive():
                 p.kill()
+
+
+def test_sigterm_to_the_process_group_saves_a_sharded_run_and_ends_its_workers(tmp_path):
+    """env_workers: 2 (the native env split over a worker process): a SIGTERM sent to the
+    whole process group, as a scheduler sends it, still saves the model, and no worker (nor
+    the forkserver) outlives the run."""
+    import yaml
+
+    from agents.ppo import DEFAULT_CONFIG
+
+    cfg = yaml.safe_load(DEFAULT_CONFIG.read_text())
+    cfg["naive"].update({"vec_env": "native", "env_workers": 2, "n_envs": 4, "n_steps": 64,
+                         "batch_size": 64})
+    config = tmp_path / "ppo.yaml"
+    config.write_text(yaml.safe_dump(cfg))
+    run_dir = tmp_path / "run"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, str(TRAIN), "--config", config, "--variant", "naive", "--timesteps",
+         "2000000", "--eval-episodes", "0", "--no-progress", "--no-tensorboard", "--run-dir",
+         run_dir], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    lines: list[str] = []
+    started = threading.Event()
+
+    def reader():
+        for line in proc.stdout:
+            lines.append(line)
+            if "training started" in line:
+                started.set()
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    try:
+        assert started.wait(180), "no 'training started' line: " + "".join(lines)
+        time.sleep(3.0)
+        os.killpg(proc.pid, signal.SIGTERM)  # the main process and its worker alike
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    t.join(timeout=10)
+    err = proc.stderr.read()
+    assert rc == 143, "".join(lines) + err
+    assert "Traceback" not in err, err
+    state = json.loads((run_dir / "naive" / "state.json").read_text())
+    assert state["completed"] is False and 0 < state["num_timesteps"] < 2_000_000
+    assert (run_dir / "naive" / "model.zip").exists()
+    import shutil
+
+    if shutil.which("pgrep") is None:
+        return  # nothing to list the session's processes with
+    deadline = time.time() + 15
+    left = None
+    while time.time() < deadline:
+        left = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
+        if not left.stdout.strip():
+            break
+        time.sleep(0.5)
+    assert not left.stdout.strip(), f"processes left in the run's session: {left.stdout}"
