@@ -235,12 +235,18 @@ def ou_chord_variance_batch(t, sigma, tau) -> np.ndarray:
     # broadcast shape either way (and scalar sigma, tau -- the env's -- cost no views)
     t, sigma, tau = (np.asarray(a, dtype=np.float64) for a in (t, sigma, tau))
     x = t / tau
-    series = _series(_SERIES, x)
+    none = (t <= 0.0) | (sigma == 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ex = np.exp(-x)
-        closed = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
-    f = np.where(x < _SERIES_BELOW, series, closed)
-    return np.where((t <= 0.0) | (sigma == 0.0), 0.0, sigma * sigma * f)
+        f = 1.0 + 2.0 * (x - 1.0 + ex) / (x * x) - 2.0 * (1.0 - ex) / x
+    # the series (36 array operations) only on the rows that use it: the others are
+    # the closed form's, or 0 (what a look-ahead of 0 gives, the most common small x)
+    small = (x < _SERIES_BELOW) & ~none
+    if small.any():
+        shape = np.broadcast_shapes(f.shape, small.shape)
+        f = np.array(np.broadcast_to(f, shape))
+        f[small] = _series(_SERIES, np.broadcast_to(x, shape)[small])
+    return np.where(none, 0.0, sigma * sigma * f)
 
 
 def _reversion_batch(x: np.ndarray) -> np.ndarray:
