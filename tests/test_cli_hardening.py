@@ -270,10 +270,11 @@ def test_train_refuses_naive_with_full_observation(tmp_path):
 # --------------------------------------------------------------------------------------
 
 
-def _train_until_started(args: list, timeout: float = 180):
+def _train_until_started(args: list, timeout: float = 180, new_session: bool = False):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, str(TRAIN), *map(str, args)], cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=new_session)
     lines: list[str] = []
     started = threading.Event()
 
@@ -410,25 +411,12 @@ def test_sigterm_to_the_process_group_saves_a_sharded_run_and_ends_its_workers(t
     config = tmp_path / "ppo.yaml"
     config.write_text(yaml.safe_dump(cfg))
     run_dir = tmp_path / "run"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, str(TRAIN), "--config", config, "--variant", "naive", "--timesteps",
-         "2000000", "--eval-episodes", "0", "--no-progress", "--no-tensorboard", "--run-dir",
-         run_dir], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, start_new_session=True)
-    lines: list[str] = []
-    started = threading.Event()
-
-    def reader():
-        for line in proc.stdout:
-            lines.append(line)
-            if "training started" in line:
-                started.set()
-
-    t = threading.Thread(target=reader, daemon=True)
-    t.start()
+    proc, lines, ok, t = _train_until_started(
+        ["--config", config, "--variant", "naive", "--timesteps", "2000000",
+         "--eval-episodes", "0", "--no-progress", "--no-tensorboard", "--run-dir", run_dir],
+        new_session=True)
     try:
-        assert started.wait(180), "no 'training started' line: " + "".join(lines)
+        assert ok, "no 'training started' line: " + "".join(lines)
         time.sleep(3.0)
         os.killpg(proc.pid, signal.SIGTERM)  # the main process and its worker alike
         rc = proc.wait(timeout=120)
