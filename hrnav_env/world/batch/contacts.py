@@ -32,6 +32,8 @@ _LAYOUT = pb.get_arbiter_layout(_FIELDS)
 
 _NO_ROWS = np.zeros(0, np.int64)
 _NO_VALUES = np.zeros(0)
+#: The normal's sign for body A and for body B of an arbiter.
+_SIDES = np.array([1.0, -1.0])
 
 
 class _Records:
@@ -51,6 +53,12 @@ class _Records:
         n = len(rows)
         if not n:
             self.clear()
+            return
+        if n <= 64 and len(set(rows.tolist())) == n:
+            # one record per row (the common case): no order within a row to keep, and
+            # rows are projected independently, so the records stay as they come
+            self.rows, self.nx, self.ny, self.push = rows, nx, ny, push
+            self.rank, self.passes, self.touched = np.zeros(n, np.int64), 1, rows
             return
         order = np.lexsort((push, ny, nx, rows))
         self.rows, self.nx, self.ny, self.push = rows[order], nx[order], ny[order], push[order]
@@ -158,14 +166,14 @@ class ContactReader:
         same = walled | (env[:, 0] == env[:, 1])
         # two agents split the push-out; an agent against a wall takes all of it
         half = np.where(walled, push, 0.5 * push)
-        # one record per agent side: body A moves against n, body B against -n
-        rows = ab.T.reshape(-1)
-        cx = np.concatenate([nx, -nx])
-        cy = np.concatenate([ny, -ny])
-        pp = np.concatenate([half, half])
-        ok = np.concatenate([same, same]) & ~wall.T.reshape(-1)
-        other = ab[:, ::-1].T.reshape(-1)
-        rows, cx, cy, pp, other = rows[ok], cx[ok], cy[ok], pp[ok], other[ok]
+        # one record per agent side, (m, 2) -> the kept sides: body A moves against n,
+        # body B against -n (records are sorted per row later, so their order is free)
+        keep = ~wall & same[:, None]
+        rows = ab[keep]
+        cx = (nx[:, None] * _SIDES)[keep]
+        cy = (ny[:, None] * _SIDES)[keep]
+        pp = np.broadcast_to(half[:, None], keep.shape)[keep]
+        other = ab[:, ::-1][keep]
         is_robot = rows < n
         if is_robot.any():
             r = rows[is_robot]
