@@ -152,8 +152,8 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
         raise TrainingError(f"{variant}.env_workers must be an integer >= 1; got {workers!r}")
     if workers > 1 and vcfg.get("vec_env", "dummy") != "native":
         raise TrainingError(f"{variant}.env_workers > 1 needs vec_env: native (it splits the "
-                            f"native vector env over worker processes); got vec_env "
-                            f"{vcfg.get('vec_env', 'dummy')!r}")
+                            f"native vector env into shards in parallel processes); got "
+                            f"vec_env {vcfg.get('vec_env', 'dummy')!r}")
     if workers > vcfg.get("n_envs", 1):
         raise TrainingError(f"{variant}.env_workers must be at most n_envs "
                             f"({vcfg.get('n_envs', 1)}); got {workers}")
@@ -327,7 +327,8 @@ def build_vec_env(variant_cfg: dict, n_envs: int, seed: int,
     :func:`hrnav_env.envs.sb3.sb3_vec_env`, the penalty by
     :class:`hrnav_env.safety.wrappers.VectorCostPenaltyReward`; the same episodes as
     ``dummy`` for the same seed, to rounding). With ``env_workers: W`` > 1, ``native``
-    splits the envs over ``W`` worker processes, one such vector env each
+    splits the envs into ``W`` shards, one such vector env each, the first in this
+    process and the others in ``W - 1`` worker processes
     (:func:`hrnav_env.envs.sb3.sb3_sharded_vec_env`; the same episodes as one of them):
     the shards step at the same time, on as many cores.
     """

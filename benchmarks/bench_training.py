@@ -13,7 +13,8 @@ checkpoints included, TensorBoard and the progress bar off -- once per ``vec_env
 the kinds interleaved so that a busy spell of the shared machine hits both. Reported:
 median env steps per second of wall clock, the env's share of the wall time
 (``TimedVecEnv``), and the speed-up of each kind over ``dummy``. ``--workers W`` adds the
-kind ``native/W``: the native vector env split over ``W`` worker processes
+kind ``native/W``: the native vector env split into ``W`` shards (``W - 1`` worker
+processes beside the trainer's)
 (``env_workers: W``), the shards stepping at the same time.
 """
 
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     parser.add_argument("--n-steps", type=int, default=None, help="override n_steps")
     parser.add_argument("--quick", action="store_true", help="4096 timesteps, one repeat")
     parser.add_argument("--workers", type=int, default=None,
-                        help="also time native split over this many worker processes")
+                        help="also time native split into this many shards (env_workers)")
     args = parser.parse_args(argv)
     timesteps, repeats = (4096, 1) if args.quick else (args.timesteps, args.repeats)
     cfg = load_config()

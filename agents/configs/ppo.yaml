@@ -14,8 +14,9 @@
 #                   process per env) or native (all envs in one HRCrossingVectorEnv, the
 #                   same episodes as dummy for the same seed to rounding; faster only for
 #                   large n_envs: python benchmarks/bench_training.py)
-#   env_workers     native only: split the n_envs over this many worker processes, one
-#                   vector env each, stepping at the same time (default 1: in process)
+#   env_workers     native only: split the n_envs into this many shards, one vector env
+#                   each, the first in the training process and the others in worker
+#                   processes, stepping at the same time (default 1: one, in process)
 #   n_timesteps     default training budget (env steps over all envs)
 #   checkpoint_freq save a checkpoint every this many env steps (all envs together)
 #   policy, policy_kwargs and the PPO arguments: passed to stable_baselines3.PPO as they are

@@ -16,10 +16,11 @@ and ``get_attr``, ``set_attr`` and ``env_method`` (also SB3's
 layer of the chain that has it, as ``get_wrapper_attr`` does for a single env; one
 vector env holds every env, so its value stands for each of them.
 
-:func:`sb3_sharded_vec_env` splits the envs over worker processes, one such adapter (over
-its own vector env, its own pymunk space) in each: the shards step at the same time, on
-as many cores, and env ``i`` of the whole plays what env ``i`` of one adapter plays for
-the same seed (each env's random streams are its own).
+:func:`sb3_sharded_vec_env` splits the envs into shards, one such adapter (over
+its own vector env, its own pymunk space) in each, the first in the calling process and
+the others in worker processes: the shards step at the same time, on as many cores,
+and env ``i`` of the whole plays what env ``i`` of one adapter plays for the same seed
+(each env's random streams are its own).
 
 stable-baselines3 is an optional dependency (the ``train`` extra): it is imported when
 :func:`sb3_vec_env` or :func:`sb3_sharded_vec_env` is first called, not with this module.
@@ -36,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from .vector import HRCrossingVectorEnv
+from .vector import HRCrossingVectorEnv, check_action_rows
 
 #: info keys copied into every per-env dict (nested dicts copied entry by entry)
 INFO_KEYS = ("cost", "costs", "is_success", "collision", "separation", "min_separation")
@@ -92,8 +93,6 @@ def _row_builder(layout: tuple) -> Any:
                 names.append(f"c{i}_{j}")
                 parts.append(f"{s!r}: c{i}_{j}")
             fields.append(f"{key!r}: {{{', '.join(parts)}}}")
-    if not names:
-        return lambda columns: []
     src = (f"lambda columns: [{{{', '.join(fields)}}} "
            f"for {', '.join(names)}, in zip(*columns)]")
     return eval(src, {"__builtins__": {"zip": zip}})  # generated above from the info keys
@@ -413,20 +412,7 @@ def _sharded_class():
 
         def step_async(self, actions: np.ndarray) -> None:
             # checked here, so that an error names the env by its index in the whole
-            try:
-                actions = np.asarray(actions)
-            except (TypeError, ValueError):  # ragged rows
-                actions = np.asarray(None)
-            shape = (self.num_envs, *self.action_space.shape)
-            if actions.shape != shape or actions.dtype.kind not in "iuf":
-                raise ValueError(f"actions must be an array of shape {shape} of real numbers, "
-                                 f"one row per env; got dtype {actions.dtype}, shape "
-                                 f"{actions.shape}")
-            finite = np.isfinite(actions.reshape(self.num_envs, -1)).all(axis=1)
-            if not finite.all():
-                i = int(np.flatnonzero(~finite)[0])
-                raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
-                                 f"rejected); got {actions[i].tolist()}")
+            actions = check_action_rows(actions, self.num_envs)  # float64, clipped
             for w, remote in enumerate(self.remotes, start=1):
                 self._send(remote, ("step", self._slice(w, actions)))
             self._actions, self._waiting = actions, True
@@ -465,30 +451,28 @@ def _sharded_class():
             if self.local is not None:
                 self.local.close()
 
-        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        def _per_env(self, cmd: str, data, indices) -> list:
+            """``cmd`` on the shards holding ``indices``, one answer per env in order (a
+            shard answers one value per env of its own)."""
             out = []
             for w, local in self._shards_of(indices):
-                values = self._on(w, "get_attr", attr_name)
+                values = self._on(w, cmd, data)
                 out += [values[i] for i in local]
             return out
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            return self._per_env("get_attr", attr_name, indices)
 
         def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
             for w, _ in self._shards_of(indices):
                 self._on(w, "set_attr", (attr_name, value))
 
         def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
-            out = []
-            for w, local in self._shards_of(indices):
-                values = self._on(w, "env_method", (method_name, method_args, method_kwargs))
-                out += [values[i] for i in local]
-            return out
+            return self._per_env("env_method", (method_name, method_args, method_kwargs),
+                                 indices)
 
         def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-            out = []
-            for w, local in self._shards_of(indices):
-                values = self._on(w, "env_is_wrapped", wrapper_class)
-                out += [values[i] for i in local]
-            return out
+            return self._per_env("env_is_wrapped", wrapper_class, indices)
 
     return ShardedSB3VecEnv
 

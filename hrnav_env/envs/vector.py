@@ -304,47 +304,10 @@ class HRCrossingVectorEnv(VectorEnv):
         return options.get("scenario"), mask
 
     def check_actions(self, actions) -> np.ndarray:
-        """The (N, 2) action rows as float64 clipped to [-1, 1] (module docstring's rule);
-        ``ValueError`` naming the env for anything else. Shared with
-        :class:`~hrnav_env.safety.VectorSafetyShield`, which checks before it scores."""
-        n = self.num_envs
-        arr = None
-        if not isinstance(actions, (str, bytes)):
-            try:
-                arr = np.asarray(actions)
-            except (TypeError, ValueError):  # ragged rows
-                arr = None
-        if arr is None or arr.shape != (n, 2) or arr.dtype.kind not in "iuf":
-            self._bad_row(actions, arr)
-        a = arr.astype(np.float64)
-        finite = np.isfinite(a).all(axis=1)
-        if not finite.all():
-            i = int(np.flatnonzero(~finite)[0])
-            raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
-                             f"rejected); got {show(actions[i])}")
-        return np.clip(a, -1.0, 1.0)
-
-    def _bad_row(self, actions, arr) -> None:
-        n = self.num_envs
-        rows = None
-        if isinstance(actions, (list, tuple)) and len(actions) == n:
-            rows = actions
-        elif arr is not None and arr.ndim >= 1 and len(arr) == n:
-            rows = arr
-        if rows is not None:
-            for i in range(n):
-                try:
-                    row = np.asarray(rows[i])
-                except (TypeError, ValueError):
-                    row = None
-                if row is None or row.shape != (2,) or row.dtype.kind not in "iuf":
-                    what = "?" if row is None else f"dtype {row.dtype}, shape {row.shape}"
-                    raise ValueError(f"actions[{i}] (env {i}) must be 2 real numbers (bool, "
-                                     f"str, complex and object entries are rejected); got "
-                                     f"{show(rows[i])} ({what})")
-        what = "?" if arr is None else f"dtype {arr.dtype}, shape {arr.shape}"
-        raise ValueError(f"actions must be an array of shape ({n}, 2) of real numbers, one "
-                         f"row (a0, a1) per env; got {show(actions)} ({what})")
+        """The (N, 2) action rows as float64 clipped to [-1, 1] (:func:`check_action_rows`).
+        Shared with :class:`~hrnav_env.safety.VectorSafetyShield`, which checks before it
+        scores."""
+        return check_action_rows(actions, self.num_envs)
 
     def _zero_terms(self) -> dict:
         return zero_terms(self.num_envs)
@@ -708,6 +671,51 @@ class HRCrossingVectorEnv(VectorEnv):
             "min_separation": self._min_sep.copy(),
         }
         return masked_info(info, mask)
+
+
+def check_action_rows(actions, num_envs: int) -> np.ndarray:
+    """``actions``, one row ``(a0, a1)`` per env of ``num_envs``, as float64 clipped to
+    [-1, 1] (module docstring's rule); ``ValueError`` naming the env for anything else (a
+    wrong shape, a row that is not 2 real numbers, NaN or inf). Also the SB3 sharded env's
+    check, which names the env by its index in the whole before any shard steps."""
+    n = num_envs
+    arr = None
+    if not isinstance(actions, (str, bytes)):
+        try:
+            arr = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged rows
+            arr = None
+    if arr is None or arr.shape != (n, 2) or arr.dtype.kind not in "iuf":
+        _bad_action_row(actions, arr, n)
+    a = arr.astype(np.float64)
+    finite = np.isfinite(a).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise ValueError(f"actions[{i}] (env {i}) must be finite (NaN and inf are "
+                         f"rejected); got {show(actions[i])}")
+    return np.clip(a, -1.0, 1.0)
+
+
+def _bad_action_row(actions, arr, n: int) -> None:
+    rows = None
+    if isinstance(actions, (list, tuple)) and len(actions) == n:
+        rows = actions
+    elif arr is not None and arr.ndim >= 1 and len(arr) == n:
+        rows = arr
+    if rows is not None:
+        for i in range(n):
+            try:
+                row = np.asarray(rows[i])
+            except (TypeError, ValueError):
+                row = None
+            if row is None or row.shape != (2,) or row.dtype.kind not in "iuf":
+                what = "?" if row is None else f"dtype {row.dtype}, shape {row.shape}"
+                raise ValueError(f"actions[{i}] (env {i}) must be 2 real numbers (bool, "
+                                 f"str, complex and object entries are rejected); got "
+                                 f"{show(rows[i])} ({what})")
+    what = "?" if arr is None else f"dtype {arr.dtype}, shape {arr.shape}"
+    raise ValueError(f"actions must be an array of shape ({n}, 2) of real numbers, one "
+                     f"row (a0, a1) per env; got {show(actions)} ({what})")
 
 
 def _columns(*cols: np.ndarray) -> np.ndarray:

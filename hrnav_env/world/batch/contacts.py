@@ -34,6 +34,8 @@ _NO_ROWS = np.zeros(0, np.int64)
 _NO_VALUES = np.zeros(0)
 #: The normal's sign for body A and for body B of an arbiter.
 _SIDES = np.array([1.0, -1.0])
+#: The pass selections of records with one per row: all of them at once (views, no copy).
+_ONE_PASS = (slice(None),)
 
 
 class _Records:
@@ -45,9 +47,9 @@ class _Records:
 
     def clear(self) -> None:
         """No records (the empty arrays are shared: nothing writes into them)."""
-        self.rows = self.rank = self.touched = _NO_ROWS
+        self.rows = self.touched = _NO_ROWS
         self.nx = self.ny = self.push = _NO_VALUES
-        self.passes = 0
+        self.passes = ()
 
     def set(self, rows, nx, ny, push):
         n = len(rows)
@@ -58,15 +60,17 @@ class _Records:
             # one record per row (the common case): no order within a row to keep, and
             # rows are projected independently, so the records stay as they come
             self.rows, self.nx, self.ny, self.push = rows, nx, ny, push
-            self.rank, self.passes, self.touched = np.zeros(n, np.int64), 1, rows
+            self.passes, self.touched = _ONE_PASS, rows
             return
         order = np.lexsort((push, ny, nx, rows))
         self.rows, self.nx, self.ny, self.push = rows[order], nx[order], ny[order], push[order]
         # concatenate, not np.r_ (the same bool array at a third of the cost)
         start = np.concatenate(([True], self.rows[1:] != self.rows[:-1]))
         first = np.maximum.accumulate(np.where(start, np.arange(n), 0))
-        self.rank = np.arange(n) - first
-        self.passes = int(self.rank.max()) + 1
+        rank = np.arange(n) - first  # each record's place among its row's
+        last = int(rank.max())
+        # pass j: every row's j-th record (the selections of :meth:`apply`)
+        self.passes = _ONE_PASS if last == 0 else tuple(rank == j for j in range(last + 1))
         self.touched = self.rows[start]  # the distinct rows, sorted (np.unique's result)
 
     def drop_rows(self, keep_mask_of_rows: np.ndarray) -> None:
@@ -81,12 +85,8 @@ class _Records:
         rows = self.rows
         if not len(rows):
             return rows
-        for j in range(self.passes):
-            if self.passes == 1:  # one record per row: every record in one pass
-                r, cx, cy, push = rows, self.nx, self.ny, self.push
-            else:
-                sel = self.rank == j
-                r, cx, cy, push = rows[sel], self.nx[sel], self.ny[sel], self.push[sel]
+        for sel in self.passes:
+            r, cx, cy, push = rows[sel], self.nx[sel], self.ny[sel], self.push[sel]
             ux, uy = vx[r], vy[r]
             dd = ux * cx + uy * cy
             into = dd > 0.0
