@@ -163,6 +163,21 @@ def linearize(m, s, active, tol):
     return xc, yc, pxx, pxy, pyy, s_r, s_h, s_ang, valid
 
 
+def _image(cr, sr, ch, sh, xr, yr, xh, yh, tol, inv=None, dx=None, dy=None):
+    """The crossing ``(x_c, y_c)`` of one sigma point: :func:`_crossing`'s first two
+    outputs by the same operations. ``inv`` (1 / the safe sine), ``dx`` and ``dy`` are
+    passed when the point's offsets leave them as they are at the centre (the same
+    inputs give the same bits), and not recomputed."""
+    if inv is None:
+        inv = 1.0 / _safe_denominator(cr * sh - sr * ch, tol)
+    if dx is None:
+        dx = xh - xr
+    if dy is None:
+        dy = yh - yr
+    s_r = (dx * sh - dy * ch) * inv
+    return xr + s_r * cr, yr + s_r * sr
+
+
 def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
     """Sigma-point crossing (eq 37-42) from entry arrays and the Cholesky entries.
 
@@ -170,53 +185,43 @@ def sigma_point(m, L, active, c_spread, wc_sum, w, tol):
     :func:`hrnav_env.core.sigma_points.moments_around_centre`. An entry missing from
     ``L`` is a structural zero (:func:`block_entries`): the points along that column do
     not move that input, and what depends only on unmoved inputs is the centre's.
-
-    The ``2k`` points' inputs are stacked into ``(2k, M)`` arrays (point ``2q`` the plus
-    point of column ``q``, ``2q + 1`` its minus point) and imaged in one pass of
-    :func:`_crossing`'s operations: elementwise, so each point gets the bits it gets on
-    its own, with a tenth of the numpy calls. The sums over the columns run in column
-    order, as a loop over them would.
     """
     cr, sr, ch, sh = _trig(m)
-    x0, y0, s_r, s_h, s_ang, _ = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
+    x0, y0, s_r, s_h, s_ang, inv0 = _crossing(cr, sr, ch, sh, m[2], m[3], m[4], m[5], tol)
     valid = (np.abs(s_ang) >= tol) & (s_r >= 0.0) & (s_h >= 0.0)
+    dx0 = m[4] - m[2]
+    dy0 = m[5] - m[3]
     k = len(active)
+    zero = np.zeros_like(x0)
+    sdx, sdy, sxx, sxy, syy = (zero.copy() for _ in range(5))
     root = math.sqrt(c_spread)
-    # point inputs (cos phi_R, sin phi_R, cos phi_H, sin phi_H, x_R, y_R, x_H, y_H)
-    pts = np.empty((8, 2 * k, len(x0)))
-    pts[0], pts[1], pts[2], pts[3] = cr, sr, ch, sh
-    for i in range(4):
-        pts[4 + i] = m[2 + i]
     for q in range(k):
         off = {active[r]: root * L[(r, q)] for r in range(q, k) if (r, q) in L}
-        plus, minus = pts[:, 2 * q], pts[:, 2 * q + 1]
         if 0 in off:
-            plus[0], plus[1], minus[0], minus[1] = rotated_pair(
-                cr, sr, np.cos(off[0]), np.sin(off[0]))
+            crp, srp, crm, srm = rotated_pair(cr, sr, np.cos(off[0]), np.sin(off[0]))
+        else:
+            crp = crm = cr
+            srp = srm = sr
         if 1 in off:
-            plus[2], plus[3], minus[2], minus[3] = rotated_pair(
-                ch, sh, np.cos(off[1]), np.sin(off[1]))
-        for i in range(2, 6):
-            if i in off:
-                plus[2 + i] = m[i] + off[i]
-                minus[2 + i] = m[i] - off[i]
-    pcr, psr, pch, psh, pxr, pyr, pxh, pyh = pts
-    inv = 1.0 / _safe_denominator(pcr * psh - psr * pch, tol)
-    along = ((pxh - pxr) * psh - (pyh - pyr) * pch) * inv
-    a = pxr + along * pcr - x0  # the points' images around the centre's
-    b = pyr + along * psr - y0
-    aa, ab, bb = a * a, a * b, b * b
-
-    def column_sum(v):
-        # plus + minus per column, summed over the columns in order (np.sum would sum
-        # pairwise where the column axis is the contiguous one, as at M = 1)
-        t = v[0::2] + v[1::2]
-        acc = t[0].copy()
-        for q in range(1, k):
-            acc += t[q]
-        return acc
-
-    sdx, sdy, sxx, sxy, syy = (column_sum(v) for v in (a, b, aa, ab, bb))
+            chp, shp, chm, shm = rotated_pair(ch, sh, np.cos(off[1]), np.sin(off[1]))
+        else:
+            chp = chm = ch
+            shp = shm = sh
+        pos = [off.get(i) for i in range(2, 6)]
+        plus = [m[i + 2] if p is None else m[i + 2] + p for i, p in enumerate(pos)]
+        minus = [m[i + 2] if p is None else m[i + 2] - p for i, p in enumerate(pos)]
+        # the centre's pieces where this column leaves their inputs alone
+        inv = inv0 if 0 not in off and 1 not in off else None
+        dx = dx0 if pos[0] is None and pos[2] is None else None
+        dy = dy0 if pos[1] is None and pos[3] is None else None
+        ax, ay = _image(crp, srp, chp, shp, *plus, tol, inv, dx, dy)
+        bx, by = _image(crm, srm, chm, shm, *minus, tol, inv, dx, dy)
+        ax, ay, bx, by = ax - x0, ay - y0, bx - x0, by - y0
+        sdx += ax + bx
+        sdy += ay + by
+        sxx += ax * ax + bx * bx
+        sxy += ax * ay + bx * by
+        syy += ay * ay + by * by
     dx, dy = w * sdx, w * sdy
     g = wc_sum - 2.0
     return (x0 + dx, y0 + dy, w * sxx + g * dx * dx, w * sxy + g * dx * dy,

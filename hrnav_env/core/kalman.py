@@ -1002,14 +1002,6 @@ def _predict_batch(mean: np.ndarray, cov: np.ndarray, q_rate, sqrt_c: float, w: 
     return new, out
 
 
-#: The tracker covariance's upper triangle (row i <= column j) as flat indices 4 i + j,
-#: their rows and columns, and the mirrored flat indices 4 j + i.
-_UPPER_I = np.array([i for i in range(4) for j in range(i, 4)])
-_UPPER_J = np.array([j for i in range(4) for j in range(i, 4)])
-_UPPER = 4 * _UPPER_I + _UPPER_J
-_LOWER = 4 * _UPPER_J + _UPPER_I
-
-
 def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpdate:
     """:meth:`AgentTracker._update_fast` for ``mean (M, 4)``, ``cov (M, 4, 4)`` and finite
     ``z (M, 3)``: the linear Kalman update ``S = H P H^T + R``, ``K = P H^T S^-1`` (what
@@ -1038,16 +1030,18 @@ def _update_batch(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, r) -> UkfUpd
     k2 = (c[2::4] - m20 * f0 - m21 * f1) * i22 * i22
     k1 = (f1 - m21 * k2) * i11
     k0 = (f0 - m10 * k1 - m20 * k2) * i00
-    gain = np.stack((k0, k1, k2), axis=-1).transpose(1, 0, 2).copy()
+    gain = np.stack((k0.T, k1.T, k2.T), axis=-1)  # (M, 4, 3)
     new = (mean.T + k0 * y0 + k1 * y1 + k2 * y2).T.copy()
     new[:, 0] = wrap_angle(new[:, 0])
     out = np.empty_like(cov)
     P = out.reshape(-1, 16)
-    # P - K C^T with C = P H^T (eq 48): the upper triangle's ten entries at once, mirrored
-    val = c[_UPPER] - (k0[_UPPER_I] * c[_UPPER_J] + k1[_UPPER_I] * c[4 + _UPPER_J]
-                       + k2[_UPPER_I] * c[8 + _UPPER_J])
-    P[:, _UPPER] = val.T
-    P[:, _LOWER] = val.T
+    # P - K C^T with C = P H^T (eq 48), the upper triangle mirrored (entry by entry: at
+    # thousands of rows, gathering the ten entries into one array costs more than it saves)
+    for i in range(4):
+        for j in range(i, 4):
+            val = c[4 * i + j] - (k0[i] * c[j] + k1[i] * c[4 + j] + k2[i] * c[8 + j])
+            P[:, 4 * i + j] = val
+            P[:, 4 * j + i] = val
     innov = np.stack((y0, y1, y2), axis=-1)
     s = np.empty((len(mean), 3, 3))
     s.reshape(-1, 9)[:] = np.stack((s00, s10, s20, s10, s11, s21, s20, s21, s22), axis=-1)
