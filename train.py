@@ -12,6 +12,7 @@ Examples::
     python train.py                                   # naive + risk_aware, then evaluation
     python train.py --variant all --timesteps 300000  # all three variants
     python train.py --variant lagrangian --env pedestrian.heading_std=0.2
+    python train.py --vec-env native --n-envs 256 --n-steps 8   # ~3x the steps/s
     python train.py --resume --run-dir runs/20250101-120000   # continue after Ctrl-C
     python train.py --resume --run-dir runs/X --timesteps 2000000   # train further
     python train.py --eval-only --models agents/pretrained            # the shipped models
@@ -40,7 +41,7 @@ from pathlib import Path
 from agents.runs import variant_env_kwargs  # noqa: F401
 from agents.train_run import TrainOptions, evaluation_policies, run  # noqa: F401
 from agents.train_run import env_override as _env_override
-from agents.variants import section_variants, train_defaults
+from agents.variants import VEC_ENV_KINDS, section_variants, train_defaults
 from hrnav_env.cli import int_at_least
 from hrnav_env.core import METHODS
 
@@ -73,6 +74,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="target total timesteps per variant (default: n_timesteps of the "
                         "config; on --resume: the run's target)")
     p.add_argument("--n-envs", type=_pos_int, default=None, help="parallel training envs")
+    p.add_argument("--n-steps", type=_pos_int, default=None,
+                   help="PPO rollout steps per env (a rollout is n_envs x n_steps; default: "
+                        "the config's; a new run only, --resume keeps the run's)")
+    p.add_argument("--vec-env", choices=VEC_ENV_KINDS, default=None,
+                   help="how the training envs run: dummy (one process, the default), "
+                        "subproc (a process per env) or native (all in one batched vector "
+                        "env; faster from a few dozen envs, see README Speed)")
+    p.add_argument("--env-workers", type=_pos_int, default=None,
+                   help="with --vec-env native: split the envs into this many shards, the "
+                        "first in this process and the others in worker processes")
     p.add_argument("--seed", type=_nonneg_int, default=None,
                    help="training seed (default 0; < 1,000,000: evaluation seeds are above)")
     p.add_argument("--uncertainty", choices=UNCERTAINTIES, default=None,
@@ -134,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume and args.run_dir is None:
         parser.error("--resume needs --run-dir (the run to continue)")
     return run(TrainOptions(
-        variants=variants, timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed,
+        variants=variants, timesteps=args.timesteps, n_envs=args.n_envs,
+        n_steps=args.n_steps, vec_env=args.vec_env, env_workers=args.env_workers, seed=args.seed,
         uncertainty=args.uncertainty, env=args.env, config=args.config, run_dir=args.run_dir,
         resume=args.resume, eval_only=args.eval_only, models=args.models,
         eval_episodes=args.eval_episodes, progress=not args.no_progress,

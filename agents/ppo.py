@@ -58,7 +58,7 @@ from hrnav_env import CostPenaltyReward
 
 from .lagrangian import EpisodeCostCallback, LagrangianCallback, check_lagrangian_params
 from .seeds import EVAL_SEED_START
-from .variants import section_variants
+from .variants import VEC_ENV_KINDS, section_variants
 
 #: Training variants, in the order they are trained.
 VARIANTS = section_variants()
@@ -83,7 +83,7 @@ _PPO_KEYS = {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae
              "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
              "max_grad_norm", "use_sde", "sde_sample_freq", "target_kl", "stats_window_size"}
 #: ``native``: one ``HRCrossingVectorEnv`` holding all envs, through the SB3 adapter
-_VEC_ENVS = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv, "native": None}
+_VEC_ENVS = dict(zip(VEC_ENV_KINDS, (DummyVecEnv, SubprocVecEnv, None), strict=True))
 #: Signals that stop a training run after a save (the caller makes them raise
 #: KeyboardInterrupt); ignored while that save is written.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -139,11 +139,17 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
     missing = required - set(vcfg)
     if missing:
         raise TrainingError(f"config section {variant!r} lacks {sorted(missing)}")
-    for key in ("n_envs", "n_timesteps", "checkpoint_freq"):
+    for key in ("n_envs", "n_timesteps", "checkpoint_freq", "n_steps", "n_epochs",
+                "batch_size"):
         if key in vcfg:
             v = vcfg[key]
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise TrainingError(f"{variant}.{key} must be an integer >= 1; got {v!r}")
+    # SB3's PPO asserts both deep in its constructor, after the run folder is written
+    if vcfg["n_envs"] * vcfg.get("n_steps", 2048) < 2 or vcfg.get("batch_size", 64) < 2:
+        raise TrainingError(f"{variant}: PPO needs a rollout (n_envs x n_steps) and a "
+                            f"batch_size of at least 2; got n_envs {vcfg['n_envs']}, n_steps "
+                            f"{vcfg.get('n_steps', 2048)}, batch_size {vcfg.get('batch_size', 64)}")
     if vcfg.get("vec_env", "dummy") not in _VEC_ENVS:
         raise TrainingError(f"{variant}.vec_env must be one of {sorted(_VEC_ENVS)}; got "
                             f"{vcfg.get('vec_env')!r}")

@@ -256,15 +256,22 @@ def resumed_run_config(saved: RunConfig, variants: Sequence[str], overrides: dic
 
 
 def set_budgets(config: RunConfig, variants: Sequence[str], n_envs: int | None,
-                timesteps: int | None) -> None:
-    """Apply ``--n-envs`` / ``--timesteps`` to the sections of ``variants`` (a variant
-    without a target keeps its run's, or its section's ``n_timesteps``); checks the seed
-    against every variant's env count (TrainingError)."""
-    from .ppo import check_seed
+                timesteps: int | None, section: Mapping[str, object] | None = None) -> None:
+    """Apply ``--n-envs`` / ``--timesteps`` and the ``section`` keys (``--n-steps``,
+    ``--vec-env``, ``--env-workers`` as ``n_steps``, ``vec_env``, ``env_workers``) to the
+    sections of ``variants`` (a variant without a target keeps its run's, or its section's
+    ``n_timesteps``); checks each section again and the seed against every variant's env
+    count (TrainingError), so that a bad combination is refused before the run folder is
+    written."""
+    from .ppo import check_seed, validate_variant_config
 
     for v in variants:
         if n_envs is not None:
             config.ppo[v]["n_envs"] = n_envs
+        if section:
+            config.ppo[v].update(section)
+        if n_envs is not None or section:
+            validate_variant_config(v, config.ppo[v])
         if timesteps is not None:
             config.timesteps[v] = timesteps
         else:

@@ -53,6 +53,10 @@ class TrainOptions:
     variants: list[str] | None = None
     timesteps: int | None = None
     n_envs: int | None = None
+    #: PPO's rollout steps per env (a new run only: a resumed model keeps its own)
+    n_steps: int | None = None
+    vec_env: str | None = None
+    env_workers: int | None = None
     seed: int | None = None
     uncertainty: str | None = None
     env: list[tuple[str, object]] = field(default_factory=list)
@@ -181,7 +185,18 @@ def _plan_session(options: TrainOptions, folder: RunFolder) -> tuple[RunConfig, 
         variants = list(options.variants or train_defaults())
         seed = 0 if options.seed is None else options.seed
         config = new_run_config(variants, seed, overrides, load_config(options.config))
-    set_budgets(config, variants, options.n_envs, options.timesteps)
+    if options.resume and options.n_steps is not None:
+        for v in variants:
+            have = config.ppo[v].get("n_steps")
+            if have != options.n_steps:
+                raise ValueError(f"--n-steps: --resume keeps the run's PPO rollout ({v}: "
+                                 f"n_steps {have}; got {options.n_steps}); start a new run "
+                                 "to change it")
+    set_budgets(config, variants, options.n_envs, options.timesteps,
+                {key: value for key, value in (("n_steps", options.n_steps),
+                                               ("vec_env", options.vec_env),
+                                               ("env_workers", options.env_workers))
+                 if value is not None})
     env_config = {v: check_env_kwargs(config.ppo[v]["env_kwargs"]) for v in variants}
     if options.resume:  # a corrupt or incompatible save fails here, before any write
         folder.check_resume(config, variants)

@@ -91,6 +91,10 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
 #: The shield threshold when the config does not give one (``evaluation.shield_threshold``
 #: of ``agents/configs/ppo.yaml`` holds the same value).
 DEFAULT_SHIELD_THRESHOLD = 0.2
+#: How a learned variant's training envs run (``vec_env`` of its section; ``train.py
+#: --vec-env``): one process, a process per env, or one batched vector env. Kept here, not
+#: in :mod:`agents.ppo` which builds them, so that the command line needs no torch.
+VEC_ENV_KINDS = ("dummy", "subproc", "native")
 
 
 def get(name: str) -> Variant:
@@ -161,6 +165,7 @@ def shield_threshold(variant: Variant, cfg: dict) -> float | None:
 __all__ = [
     "DEFAULT_SHIELD_THRESHOLD",
     "VARIANTS",
+    "VEC_ENV_KINDS",
     "Variant",
     "baseline_variants",
     "default_evaluation_policies",

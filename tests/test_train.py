@@ -100,6 +100,12 @@ def test_smoke_report_files(tiny_run):
     (["--env", "pedestrian.no_such_field=1"], "no_such_field"),
     (["--env", "heading_std=-1"], "heading_std"),
     (["--resume"], "--run-dir"),
+    (["--vec-env", "ray"], "--vec-env"),
+    (["--n-steps", "0"], "--n-steps"),
+    (["--env-workers", "2"], "env_workers > 1 needs vec_env: native"),
+    (["--vec-env", "native", "--n-envs", "2", "--env-workers", "3"],
+     "env_workers must be at most n_envs"),
+    (["--n-envs", "1", "--n-steps", "1"], "rollout (n_envs x n_steps)"),
 ])
 def test_bad_arguments(tmp_path, args, message):
     run_dir = tmp_path / "run"
@@ -199,6 +205,33 @@ def test_resume_of_missing_run_is_refused(tmp_path):
 # --------------------------------------------------------------------------------------
 # resume and Ctrl-C
 # --------------------------------------------------------------------------------------
+
+
+def test_vec_env_and_rollout_flags_train_as_configured(tmp_path):
+    """--vec-env native --n-envs 8 --n-steps 64: the run's config, the session and the
+    saved model all have that rollout shape (8 x 64 = 512 steps a rollout)."""
+    run_dir = tmp_path / "run"
+    res = run_train("--variant", "risk_aware", "--vec-env", "native", "--n-envs", "8",
+                    "--n-steps", "64", "--timesteps", "1024", "--eval-episodes", "0",
+                    "--no-progress", "--run-dir", run_dir, timeout=180)
+    assert res.returncode == 0, res.stdout + res.stderr
+    cfg = json.loads((run_dir / "config.json").read_text())["ppo"]["risk_aware"]
+    assert (cfg["vec_env"], cfg["n_envs"], cfg["n_steps"]) == ("native", 8, 64)
+    state = json.loads((run_dir / "risk_aware" / "state.json").read_text())
+    assert state["sessions"][-1]["n_envs"] == 8 and state["num_timesteps"] == 1024
+    model = PPO.load(run_dir / "risk_aware" / "model.zip", device="cpu")
+    assert (model.n_steps, model.n_envs) == (64, 8)
+
+
+def test_resume_refuses_another_rollout_length(tiny_run, tmp_path):
+    run_dir = _copy_run(tiny_run, tmp_path)
+    before = snapshot(run_dir)
+    res = run_train("--resume", "--run-dir", run_dir, "--variant", "naive", "--n-steps", "8",
+                    "--timesteps", "2048", "--eval-episodes", "0", "--no-progress",
+                    timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "--n-steps" in res.stderr and "start a new run" in res.stderr
+    assert snapshot(run_dir) == before
 
 
 def test_resume_continues_the_step_count(tiny_run, tmp_path):

@@ -54,14 +54,14 @@ def readme_tables(results: dict) -> str:
     return "\n".join(out)
 
 
-def replace_block(text: str, block: str) -> str:
-    """``text`` with the lines between the markers replaced by ``block``; ValueError if
-    the markers are missing or out of order."""
+def replace_block(text: str, block: str, start: str = START, end: str = END) -> str:
+    """``text`` with the lines between the markers ``start`` and ``end`` replaced by
+    ``block``; ValueError if the markers are missing or out of order."""
     try:
-        a = text.index(START) + len(START)
-        b = text.index(END, a)
+        a = text.index(start) + len(start)
+        b = text.index(end, a)
     except ValueError:
-        raise ValueError(f"the README needs the lines {START} and {END} (in that order)") \
+        raise ValueError(f"the README needs the lines {start} and {end} (in that order)") \
             from None
     return text[:a] + "\n" + block.strip("\n") + "\n" + text[b:]
 
