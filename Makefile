@@ -29,7 +29,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(PIP_TORCH_ARGS) "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[train,render,paper,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[train,render,paper,dev,orca]"
 	touch $(STAMP)
 
 run: $(STAMP)

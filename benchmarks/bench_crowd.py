@@ -1,7 +1,8 @@
 """Cost of HRCrowd-v0 (K pedestrians per env) against HRCrossing-v0's vector env (K = 1),
 per env-step, in one run; with CartPoleVectorEnv at the same N as the machine's reference.
 
-    python benchmarks/bench_crowd.py            # N = 256, K = 1, 5, 10
+    python benchmarks/bench_crowd.py            # N = 256, K = 1, 5, 10 (and K = 5 with
+                                                # ORCA pedestrians when pyrvo is installed)
     python benchmarks/bench_crowd.py --quick
 
 Both envs get the same GoToGoal-like actions (full speed, a mild turn) and autoreset as
@@ -11,6 +12,7 @@ they run. Issue 10's target: K = 5 costs <= 2.5x the K = 1 vector env per env-st
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -44,9 +46,11 @@ def main(argv=None) -> int:
     print(f"N = {n}; CartPoleVectorEnv {ref * 1e6:.3f} us/env-step (reference)")
     print(f"{'env':<26}{'us/env-step':>12}{'x K=1':>8}{'x CartPole':>12}")
     print(f"{'HRCrossing-v0 (K = 1)':<26}{base * 1e6:>12.2f}{1.0:>7.2f}x{base / ref:>11.1f}x")
-    for k in (1, 5, 10):
-        t = time_env(HRCrowdVectorEnv(n, n_peds=k), env_steps, repeats)
-        name = f"HRCrowd-v0 (K = {k})"
+    rows = [(f"HRCrowd-v0 (K = {k})", {"n_peds": k}) for k in (1, 5, 10)]
+    if importlib.util.find_spec("pyrvo") is not None:  # the optional ORCA pedestrians
+        rows.append(("HRCrowd-v0 (K = 5, orca)", {"n_peds": 5, "behaviour": "orca"}))
+    for name, kw in rows:
+        t = time_env(HRCrowdVectorEnv(n, **kw), env_steps, repeats)
         print(f"{name:<26}{t * 1e6:>12.2f}{t / base:>7.2f}x{t / ref:>11.1f}x")
     return 0
 

@@ -28,7 +28,7 @@ from .._validate import check_integer, check_real, show
 #: Map layouts: a walled square floor, two corridors crossing in a plus, no walls at all.
 MAPS = ("open", "corridor", "none")
 #: Pedestrian behaviours.
-BEHAVIOURS = ("ou_walker", "social_force")
+BEHAVIOURS = ("ou_walker", "social_force", "orca")
 #: Scenario generators (see :mod:`hrnav_env.world.scenarios`).
 SCENARIOS = ("crossing", "paper", "head_on", "random", "circle_crossing", "square_crossing")
 #: The scenarios that place a whole crowd themselves (CrowdNav layouts); the others draw
@@ -296,6 +296,13 @@ class PedestrianConfig:
         repulsive velocity from the robot when it is close, in front and approaching,
         which slows the pedestrian and makes it sidestep (see :mod:`hrnav_env.world.world`).
         Either behaviour also feels the other pedestrians when ``crowd_strength > 0``.
+        ``"orca"``: Optimal Reciprocal Collision Avoidance (van den Berg, Guy, Lin &
+        Manocha, "Reciprocal n-body collision avoidance", ISRR 2009; the RVO2 library
+        through ``pyrvo``, ``pip install 'hrnav[orca]'``), CrowdNav's pedestrian model:
+        the walker's velocity is the preferred one, and ORCA picks the nearest velocity
+        that keeps clear of the other pedestrians of the env, the robot and the walls for
+        ``orca_time_horizon``; ``crowd_strength`` and the social parameters do not
+        apply to it.
     social_strength : float
         Peak repulsive speed at contact (m/s), in [0, 10]; 0 reproduces the ``ou_walker``
         exactly.
@@ -316,6 +323,17 @@ class PedestrianConfig:
     crowd_anisotropy : float
         Weight of a neighbour right behind relative to one dead ahead (-), in [0, 1]: 1
         is isotropic, 0 ignores everything behind.
+    orca_time_horizon : float
+        ``"orca"``: how far ahead a velocity must stay clear of the other agents (s), in
+        [0.01, 100] (CrowdNav's 5).
+    orca_time_horizon_obst : float
+        The same for the walls (s), in [0.01, 100] (CrowdNav's 5).
+    orca_neighbor_dist : float
+        Agents farther than this are not considered (m, centre to centre), in [0.1, 100]
+        (CrowdNav's 10).
+    orca_safety : float
+        Margin added to every agent's radius in ORCA's computation (m), in [0, 1]
+        (CrowdNav's 0.01).
     """
 
     radius: float = 0.3
@@ -331,6 +349,10 @@ class PedestrianConfig:
     crowd_strength: float = 0.0
     crowd_range: float = 0.5
     crowd_anisotropy: float = 0.5
+    orca_time_horizon: float = 5.0
+    orca_time_horizon_obst: float = 5.0
+    orca_neighbor_dist: float = 10.0
+    orca_safety: float = 0.01
 
     def __post_init__(self) -> None:
         self.validate()
@@ -350,6 +372,10 @@ class PedestrianConfig:
         _nonneg(o, "crowd_strength", self.crowd_strength, MAX_SPEED, "m/s")
         _real(o, "crowd_range", self.crowd_range, 0.01, 10.0, "m")
         _real(o, "crowd_anisotropy", self.crowd_anisotropy, 0.0, 1.0)
+        _real(o, "orca_time_horizon", self.orca_time_horizon, 0.01, 100.0, "s")
+        _real(o, "orca_time_horizon_obst", self.orca_time_horizon_obst, 0.01, 100.0, "s")
+        _real(o, "orca_neighbor_dist", self.orca_neighbor_dist, 0.1, 100.0, "m")
+        _real(o, "orca_safety", self.orca_safety, 0.0, 1.0, "m")
 
 
 @dataclass(frozen=True)

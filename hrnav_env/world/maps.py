@@ -38,6 +38,13 @@ class FloorMap:
         """Floor centre (m)."""
         return (self.cx, self.cy)
 
+    def outline(self) -> list[tuple[float, float]]:
+        """Counter-clockwise outline of the free space in world coordinates (m); empty for
+        ``"none"`` (no walls)."""
+        if self.kind == "none":
+            return []
+        return [(self.cx + x, self.cy + y) for x, y in self._outline()]
+
     def _outline(self) -> list[tuple[float, float]]:
         """Counter-clockwise outline of the free space relative to the centre (m)."""
         h, w = self.half, self.half_width

@@ -114,6 +114,7 @@ from .config import (
     check_scenario_name,
 )
 from .maps import FloorMap
+from .orca import OrcaCrowd
 from .scenarios import ScenarioSpec, sample_scenario
 
 try:  # pymunk's cffi bindings: the C calls behind Body/Space properties
@@ -241,6 +242,10 @@ class World:
         self._half_b = 0.5 * robot.wheel_base
         self._r_sum = robot.radius + pedestrian.radius
         self._control_dt = dt * world.substeps
+        # "orca": RVO2's velocities for this one env (hrnav_env.world.orca)
+        self._orca = (OrcaCrowd(1, 1, pedestrian, robot.radius, self._control_dt,
+                                self._floor.outline())
+                      if pedestrian.behaviour == "orca" else None)
         self._build_space()
 
     def _build_space(self) -> None:
@@ -445,6 +450,11 @@ class World:
         noise, ni = self._noise, self._ni
         hd = self._ped_heading
         pvx, pvy = self._ped_vx, self._ped_vy
+        # ORCA's current velocity: the one walked in the last control step, as the batched
+        # world's model reads it (PedestrianState.vx, vy)
+        orca = self._orca
+        walked = (((pvx,),), ((pvy,),)) if orca is not None else None
+        held = None  # ORCA's velocity, decided in the first physics step (ORCAWalker)
         rn, pn = self._rn, self._pn
         self._collided = False
         self._hit_wall = False
@@ -496,7 +506,17 @@ class World:
                     ey = sin(hd)
                     pvx = v_pref * ex
                     pvy = v_pref * ey
-                    if social:
+                    if orca is not None:
+                        if held is None:
+                            q = get_pos(rb)
+                            (ovx,), (ovy,) = orca.velocities(
+                                ((p.x,),), ((p.y,),), *walked, ((pvx,),), ((pvy,),),
+                                ((v_pref,),), (q.x,), (q.y,), (rvx,), (rvy,))
+                            held = (ovx[0], ovy[0])
+                        pvx, pvy = held
+                        if pvx * pvx + pvy * pvy > 1e-18:
+                            hd = atan2(pvy, pvx)
+                    elif social:
                         q = get_pos(rb)
                         nx = p.x - q.x
                         ny = p.y - q.y

@@ -20,6 +20,7 @@ from .crowd import sample_crowd
 from .layout import MAX_ENVS, TileLayout, tile_pitch
 from .pedestrians import (
     CrowdWalker,
+    ORCAWalker,
     OUWalker,
     PedestrianModel,
     RobotAvoidingWalker,
@@ -35,6 +36,7 @@ __all__ = [
     "MAX_PEDS",
     "BatchWorld",
     "CrowdWalker",
+    "ORCAWalker",
     "OUWalker",
     "PedestrianModel",
     "PedestrianState",

@@ -13,8 +13,13 @@ floating-point operations in the same order:
 * :class:`RobotAvoidingWalker` (``"social_force"``): the walker plus World's velocity-level
   repulsion from the robot of its own env.
 
+* :class:`ORCAWalker` (``"orca"``): the walker's velocity as the preferred one of ORCA
+  (:mod:`hrnav_env.world.orca`), which avoids the env's other pedestrians, its robot and
+  the walls; World calls the same :class:`~hrnav_env.world.orca.OrcaCrowd` for its one
+  pedestrian.
+
 With ``PedestrianConfig.crowd_strength > 0`` and more than one pedestrian per env, either
-model is wrapped in a :class:`CrowdWalker`, which adds a repulsion from the other
+of the first two models is wrapped in a :class:`CrowdWalker`, which adds a repulsion from the other
 pedestrians of the same env (:func:`crowd_push`). It follows the social force model of
 Helbing & Molnar ("Social force model for pedestrian dynamics", Phys. Rev. E 51, 1995):
 each neighbour ``j`` pushes pedestrian ``i`` away along the unit vector ``n_ij`` from
@@ -45,7 +50,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import PedestrianConfig
+from ..config import PedestrianConfig, WorldConfig
+from ..maps import FloorMap
+from ..orca import OrcaCrowd, import_pyrvo
 from ..world import SOCIAL_CLOSING_REF
 from .state import PedestrianState
 
@@ -72,6 +79,11 @@ class PedestrianModel(ABC):
     def velocity(self, peds: PedestrianState, robot: RobotView) -> tuple[np.ndarray, np.ndarray]:
         """``(vx, vy)`` of shape ``(N, K)`` (m/s); updates ``peds.heading`` (direction walked)
         and ``peds.at_goal`` in place."""
+
+    def begin_control_step(self) -> None:
+        """Called by the world before the physics steps of each control step (a model
+        that decides at the control rate resets its decision here); nothing by default."""
+        return None
 
 
 class OUWalker(PedestrianModel):
@@ -238,9 +250,69 @@ class CrowdWalker(PedestrianModel):
         return _cap(peds, pvx, pvy, moving)
 
 
-def make_model(pedestrian: PedestrianConfig, robot_radius: float) -> PedestrianModel:
+class ORCAWalker(OUWalker):
+    """ORCA over the walker (``"orca"``): each walking pedestrian's preferred velocity is
+    :class:`OUWalker`'s (preferred speed along goal direction + OU offset), ORCA's
+    velocity is the one it walks (:class:`~hrnav_env.world.orca.OrcaCrowd`: the other
+    pedestrians of its env, its robot at the commanded velocity, the floor's walls). A
+    pedestrian at its goal stands (velocity 0) and is avoided as a standing agent; the
+    heading follows the velocity walked.
+
+    ORCA decides once per control step, in its first physics step, and the velocity is
+    held over the others (a pedestrian that reaches its goal meanwhile still stops), as
+    CrowdNav's pedestrians decide once per env step: the RVO2 calls cost several times the
+    rest of the crowd's step, so solving every physics step would triple them."""
+
+    def __init__(self, pedestrian: PedestrianConfig, robot_radius: float, world: WorldConfig):
+        super().__init__(pedestrian, robot_radius)
+        import_pyrvo()  # a missing dependency fails when the env is built, not in its step
+        self._dt = float(world.control_dt)  # ORCA's time step: how long a decision holds
+        self._outline = FloorMap(world).outline()
+        self._crowd: OrcaCrowd | None = None
+        self._held: tuple[np.ndarray, np.ndarray] | None = None
+
+    def begin_control_step(self) -> None:
+        self._held = None
+
+    def velocity(self, peds, robot):
+        moving, ex, ey = self._aim(peds)
+        if self._held is None:  # the control step's first physics step: ORCA decides
+            self._held = self._solve(peds, robot, moving, ex, ey)
+        vx, vy = self._held
+        pvx = np.where(moving, vx, 0.0)
+        pvy = np.where(moving, vy, 0.0)
+        np.copyto(peds.heading, np.arctan2(pvy, pvx), where=moving & (pvx * pvx + pvy * pvy
+                                                                      > 1e-18))
+        return pvx, pvy
+
+    def _solve(self, peds, robot, moving, ex, ey) -> tuple[np.ndarray, np.ndarray]:
+        """ORCA's velocities of all pedestrians, (N, K) each (m/s)."""
+        pref_x, pref_y = self._walk(peds, moving, ex, ey)
+        n, k = peds.x.shape
+        crowd = self._crowd
+        if crowd is None or (crowd.n_envs, crowd.n_peds) != (n, k):
+            crowd = self._crowd = OrcaCrowd(n, k, self.config, self.robot_radius, self._dt,
+                                            self._outline)
+        # peds.vx, vy: the velocities walked in the last control step (the world's state,
+        # set at each reset), so an env's episode never depends on the ones before it
+        vx, vy = crowd.velocities(
+            peds.x.tolist(), peds.y.tolist(), peds.vx.tolist(), peds.vy.tolist(),
+            pref_x.tolist(), pref_y.tolist(), peds.preferred_speed.tolist(),
+            robot.x[:, 0].tolist(), robot.y[:, 0].tolist(), robot.vx[:, 0].tolist(),
+            robot.vy[:, 0].tolist())
+        return np.array(vx), np.array(vy)
+
+
+def make_model(pedestrian: PedestrianConfig, robot_radius: float,
+               world: WorldConfig | None = None) -> PedestrianModel:
     """The model of ``pedestrian.behaviour`` (World's rule: ``"social_force"`` with strength
-    0 is the plain walker), wrapped in :class:`CrowdWalker` when ``crowd_strength > 0``."""
+    0 is the plain walker), wrapped in :class:`CrowdWalker` when ``crowd_strength > 0``;
+    ``"orca"`` (which needs ``world``: its time step and walls) is never wrapped."""
+    if pedestrian.behaviour == "orca":
+        if world is None:
+            raise ValueError("make_model: behaviour 'orca' needs world (a WorldConfig: the "
+                             "physics step and the floor's walls)")
+        return ORCAWalker(pedestrian, robot_radius, world)
     if pedestrian.behaviour == "social_force" and pedestrian.social_strength > 0.0:
         model = RobotAvoidingWalker(pedestrian, robot_radius)
     else:

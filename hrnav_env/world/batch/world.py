@@ -140,7 +140,7 @@ class BatchWorld:
         self._inv_b = 1.0 / robot.wheel_base
         self._dws = robot.max_wheel_accel * dt
         self._ou = (a, pedestrian.heading_std * math.sqrt(1.0 - a * a))
-        self._model = make_model(pedestrian, robot.radius)
+        self._model = make_model(pedestrian, robot.radius, world)
         self.robots = RobotState.zeros(n)
         self.peds = PedestrianState.zeros(n, k)
         self._proc = ProcessNoise(n, k)
@@ -408,6 +408,7 @@ class BatchWorld:
         R.collided[:] = False
         R.hit_wall[:] = False
         v = om = pvx = pvy = None
+        model.begin_control_step()
         for _ in range(self._substeps):
             # robots: acceleration-limited wheels -> exact chord, minus contact response
             accelerate(R.wheel_left, wl_t, dws)
