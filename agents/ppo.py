@@ -146,10 +146,12 @@ def validate_variant_config(variant: str, vcfg: dict) -> None:
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise TrainingError(f"{variant}.{key} must be an integer >= 1; got {v!r}")
     # SB3's PPO asserts both deep in its constructor, after the run folder is written
-    if vcfg["n_envs"] * vcfg.get("n_steps", 2048) < 2 or vcfg.get("batch_size", 64) < 2:
+    # (2048 and 64: its defaults when the config gives none)
+    n_steps, batch = vcfg.get("n_steps", 2048), vcfg.get("batch_size", 64)
+    if vcfg["n_envs"] * n_steps < 2 or batch < 2:
         raise TrainingError(f"{variant}: PPO needs a rollout (n_envs x n_steps) and a "
                             f"batch_size of at least 2; got n_envs {vcfg['n_envs']}, n_steps "
-                            f"{vcfg.get('n_steps', 2048)}, batch_size {vcfg.get('batch_size', 64)}")
+                            f"{n_steps}, batch_size {batch}")
     if vcfg.get("vec_env", "dummy") not in _VEC_ENVS:
         raise TrainingError(f"{variant}.vec_env must be one of {sorted(_VEC_ENVS)}; got "
                             f"{vcfg.get('vec_env')!r}")

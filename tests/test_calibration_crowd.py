@@ -81,3 +81,26 @@ def test_speed_fit_and_cli_table(tmp_path):
     assert main(["--episodes", "2", "--n-peds", "2", "--out", str(tmp_path / "c"),
                  "--no-figures", "--fit"]) == 0
     assert "Fit of `estimator.tracker_speed_rate_std`" in (tmp_path / "c" / "report.md").read_text()
+
+
+def test_cli_behaviour_option(tmp_path, monkeypatch):
+    """--behaviour orca scores ORCA pedestrians (the report says so); --behaviour with an
+    unknown model, or orca without pyrvo installed, exits 2 before any rollout."""
+    import sys
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--behaviour", "teleport", "--no-figures", "--out", str(tmp_path / "x")])
+    assert exc.value.code == 2
+    monkeypatch.setitem(sys.modules, "pyrvo", None)
+    with pytest.raises(SystemExit) as exc:
+        main(["--behaviour", "orca", "--episodes", "2", "--no-figures",
+              "--out", str(tmp_path / "y")])
+    assert exc.value.code == 2 and not (tmp_path / "y").exists()
+    monkeypatch.undo()
+    pytest.importorskip("pyrvo")
+    assert main(["--episodes", "2", "--n-peds", "2", "--behaviour", "orca", "--no-figures",
+                 "--out", str(tmp_path / "c")]) == 0
+    res = json.loads((tmp_path / "c" / "report.json").read_text())
+    assert res["settings"]["behaviour"] == "orca"
+    md = (tmp_path / "c" / "report.md").read_text()
+    assert "--behaviour orca" in md and "walking by `orca`" in md
