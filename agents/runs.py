@@ -232,12 +232,14 @@ def new_run_config(variants: Sequence[str], seed: int, overrides: dict, cfg: dic
 
 
 def resumed_run_config(saved: RunConfig, variants: Sequence[str], overrides: dict,
-                       config_path: Path | None, seed: int | None) -> RunConfig:
+                       config_path: Path | None, seed: int | None,
+                       n_steps: int | None = None) -> RunConfig:
     """The config of a session resuming ``saved``: the run's settings, with ``seed`` if
     given. A variant the run has not trained yet gets its section from the default
     ``ppo.yaml`` under the run's env overrides. The env options and hyperparameters of a
-    run are fixed: ``overrides`` other than the run's, or a ``config_path``, raise
-    ValueError."""
+    run are fixed: ``overrides`` other than the run's, a ``config_path``, or an ``n_steps``
+    (``--n-steps``) other than a saved variant's raise ValueError (a saved model keeps its
+    own rollout length)."""
     from .ppo import load_config
 
     if overrides and overrides != saved.env_overrides:
@@ -245,6 +247,11 @@ def resumed_run_config(saved: RunConfig, variants: Sequence[str], overrides: dic
                          f"{saved.env_overrides}; got {overrides}); start a new run instead")
     if config_path is not None:
         raise ValueError("--resume uses the run's saved hyperparameters; drop --config")
+    for v in variants:
+        have = saved.ppo[v].get("n_steps") if v in saved.ppo else n_steps
+        if n_steps is not None and have != n_steps:
+            raise ValueError(f"--n-steps: --resume keeps the run's PPO rollout ({v}: "
+                             f"n_steps {have}; got {n_steps}); start a new run to change it")
     if seed is not None:
         saved.seed = seed
     missing = [v for v in variants if v not in saved.ppo]

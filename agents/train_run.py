@@ -175,7 +175,7 @@ def _plan_session(options: TrainOptions, folder: RunFolder) -> tuple[RunConfig, 
         folder.check("--run-dir")
         config = folder.read_config()
         config = resumed_run_config(config, options.variants or config.variants, overrides,
-                                    options.config, options.seed)
+                                    options.config, options.seed, options.n_steps)
         variants = list(options.variants or config.variants)
     else:
         folder.check("--run-dir" if options.run_dir is not None else "run folder")
@@ -185,13 +185,6 @@ def _plan_session(options: TrainOptions, folder: RunFolder) -> tuple[RunConfig, 
         variants = list(options.variants or train_defaults())
         seed = 0 if options.seed is None else options.seed
         config = new_run_config(variants, seed, overrides, load_config(options.config))
-    if options.resume and options.n_steps is not None:
-        for v in variants:
-            have = config.ppo[v].get("n_steps")
-            if have != options.n_steps:
-                raise ValueError(f"--n-steps: --resume keeps the run's PPO rollout ({v}: "
-                                 f"n_steps {have}; got {options.n_steps}); start a new run "
-                                 "to change it")
     set_budgets(config, variants, options.n_envs, options.timesteps,
                 {key: value for key, value in (("n_steps", options.n_steps),
                                                ("vec_env", options.vec_env),

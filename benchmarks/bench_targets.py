@@ -91,10 +91,12 @@ def measure(quick: bool) -> dict:
 
 def machine() -> dict:
     """What the figures came from: the ratios travel between machines, the times do not."""
-    cpu = next((line.split(":", 1)[1].strip() for line in
-                Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), platform.processor()) \
-        if Path("/proc/cpuinfo").exists() else platform.processor()
+    cpu = platform.processor()
+    info = Path("/proc/cpuinfo")
+    if info.exists():  # Linux: the model name (platform gives only the architecture)
+        names = [ln.split(":", 1)[1].strip() for ln in info.read_text().splitlines()
+                 if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": np.__version__, "load_1min": round(os.getloadavg()[0], 2)}
 

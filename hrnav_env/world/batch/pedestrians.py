@@ -288,11 +288,10 @@ class ORCAWalker(OUWalker):
     def _solve(self, peds, robot, moving, ex, ey) -> tuple[np.ndarray, np.ndarray]:
         """ORCA's velocities of all pedestrians, (N, K) each (m/s)."""
         pref_x, pref_y = self._walk(peds, moving, ex, ey)
-        n, k = peds.x.shape
         crowd = self._crowd
-        if crowd is None or (crowd.n_envs, crowd.n_peds) != (n, k):
-            crowd = self._crowd = OrcaCrowd(n, k, self.config, self.robot_radius, self._dt,
-                                            self._outline)
+        if crowd is None:  # the world's (N, K), known from its first step
+            crowd = self._crowd = OrcaCrowd(*peds.x.shape, self.config, self.robot_radius,
+                                            self._dt, self._outline)
         # peds.vx, vy: the velocities walked in the last control step (the world's state,
         # set at each reset), so an env's episode never depends on the ones before it
         vx, vy = crowd.velocities(
